@@ -1,0 +1,179 @@
+"""Frame fields: per-face pairs of tangent vectors (direction and size), JSON, metrics.
+
+A frame is two tangent vectors u, v per face, neither unit nor orthogonal; their
+lengths are target edge lengths in mesh units. They are stored in each face's
+local (x, y) basis (see :func:`core.mesh.face_frames`) and exchanged as 3D world
+vectors. Comparisons respect the frame's symmetry: each vector is defined up to
+sign (π-symmetry) and the pair is unordered.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from core.mesh import FaceFrames, MeshError
+
+SCHEMA = "quadfield.frame_field/1"
+
+
+@dataclass
+class FrameField:
+    """Per-face frames in local 2D coordinates of ``frames``."""
+
+    frames: FaceFrames
+    local_u: np.ndarray
+    local_v: np.ndarray
+    singularities: list[dict] = field(default_factory=list)
+
+    def __post_init__(self):
+        self.local_u = np.asarray(self.local_u, dtype=np.float64).reshape(-1, 2)
+        self.local_v = np.asarray(self.local_v, dtype=np.float64).reshape(-1, 2)
+        if not (len(self.local_u) == len(self.local_v) == len(self.frames)):
+            raise ValueError("u, v and frames must have one row per face")
+
+    @property
+    def num_faces(self) -> int:
+        return len(self.local_u)
+
+    @property
+    def u(self) -> np.ndarray:
+        """World-space u vectors (m,3)."""
+        return self.frames.to_world(self.local_u)
+
+    @property
+    def v(self) -> np.ndarray:
+        """World-space v vectors (m,3)."""
+        return self.frames.to_world(self.local_v)
+
+    @classmethod
+    def from_world(cls, frames: FaceFrames, u: np.ndarray, v: np.ndarray, singularities=None) -> "FrameField":
+        """Project world vectors into each face's tangent plane and store them locally."""
+        return cls(frames, frames.to_local(np.asarray(u, float)), frames.to_local(np.asarray(v, float)), list(singularities or []))
+
+    def scaled(self, factor: float) -> "FrameField":
+        return FrameField(self.frames, self.local_u * factor, self.local_v * factor, list(self.singularities))
+
+    def to_json(self) -> dict:
+        obj = {
+            "schema": SCHEMA,
+            "num_faces": self.num_faces,
+            "u": np.round(self.u, 9).tolist(),
+            "v": np.round(self.v, 9).tolist(),
+            "local_u": np.round(self.local_u, 9).tolist(),
+            "local_v": np.round(self.local_v, 9).tolist(),
+        }
+        if self.singularities:
+            obj["singularities"] = self.singularities
+        return obj
+
+    @classmethod
+    def from_json(cls, obj: dict, frames: FaceFrames) -> "FrameField":
+        """Read a field for the mesh whose frames are given; world vectors are authoritative."""
+        if not isinstance(obj, dict):
+            raise MeshError("invalid_field", "The frame field must be a JSON object.")
+        if obj.get("schema") != SCHEMA:
+            raise MeshError("invalid_field", f"The frame field's 'schema' must be '{SCHEMA}'.")
+        try:
+            u = np.asarray(obj["u"], dtype=np.float64)
+            v = np.asarray(obj["v"], dtype=np.float64)
+        except KeyError as exc:
+            raise MeshError("invalid_field", f"The frame field lacks the key {exc}.") from None
+        except (TypeError, ValueError):
+            raise MeshError("invalid_field", "The frame field's 'u' and 'v' must be lists of [x, y, z] numbers.") from None
+        if u.ndim != 2 or u.shape[1:] != (3,) or v.shape != u.shape:
+            raise MeshError("invalid_field", "The frame field's 'u' and 'v' must be lists of [x, y, z] numbers of equal length.")
+        if int(obj.get("num_faces", len(u))) != len(u):
+            raise MeshError("invalid_field", f"'num_faces' says {obj.get('num_faces')} but 'u' has {len(u)} rows.")
+        if len(u) != len(frames):
+            raise MeshError(
+                "field_mismatch",
+                f"The frame field has {len(u)} frames but the mesh has {len(frames)} faces.",
+            )
+        if not (np.isfinite(u).all() and np.isfinite(v).all()):
+            raise MeshError("invalid_field", "The frame field contains NaN or infinite values.")
+        return cls.from_world(frames, u, v, obj.get("singularities") or [])
+
+
+def save_json(ff: FrameField, path: str | Path) -> None:
+    Path(path).write_text(json.dumps(ff.to_json()))
+
+
+def load_json(path: str | Path, frames: FaceFrames) -> FrameField:
+    try:
+        obj = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise MeshError("not_found", f"Field file '{path}' does not exist.") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise MeshError("invalid_field", f"Field file '{path}' is not valid JSON: {exc}.") from None
+    return FrameField.from_json(obj, frames)
+
+
+def read_world_vectors(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) world vectors of a field JSON file, without needing its mesh."""
+    try:
+        obj = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise MeshError("not_found", f"Field file '{path}' does not exist.") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise MeshError("invalid_field", f"Field file '{path}' is not valid JSON: {exc}.") from None
+    if not isinstance(obj, dict) or obj.get("schema") != SCHEMA or "u" not in obj or "v" not in obj:
+        raise MeshError("invalid_field", f"Field file '{path}' is not a '{SCHEMA}' object with 'u' and 'v'.")
+    u, v = np.asarray(obj["u"], dtype=np.float64), np.asarray(obj["v"], dtype=np.float64)
+    if u.ndim != 2 or u.shape[1] != 3 or v.shape != u.shape:
+        raise MeshError("invalid_field", f"Field file '{path}': 'u' and 'v' must be equal-length lists of [x, y, z].")
+    return u, v
+
+
+# ----------------------------------------------------------------------------- metrics
+
+PAPER_MARKS_DEG = (4.35, 10.97)
+
+
+def line_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between the lines spanned by a and b (π-symmetric), in degrees, in [0, 90]."""
+    na = np.linalg.norm(a, axis=-1)
+    nb = np.linalg.norm(b, axis=-1)
+    cos = np.abs((a * b).sum(-1)) / np.maximum(na * nb, 1e-300)
+    return np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
+
+
+def matched_errors(u: np.ndarray, v: np.ndarray, gu: np.ndarray, gv: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-face angle and size errors of (u, v) against (gu, gv) under frame symmetry.
+
+    The ordering (u,v)~(gu,gv) or (v,u)~(gu,gv) with the smaller mean angle is used
+    for every error of that face. Works on 2D or 3D vectors.
+    """
+    a_same = 0.5 * (line_angle_deg(u, gu) + line_angle_deg(v, gv))
+    a_swap = 0.5 * (line_angle_deg(v, gu) + line_angle_deg(u, gv))
+    swap = a_swap < a_same
+    pu = np.where(swap[:, None], v, u)
+    pv = np.where(swap[:, None], u, v)
+    lu, lv = np.linalg.norm(pu, axis=1), np.linalg.norm(pv, axis=1)
+    glu, glv = np.linalg.norm(gu, axis=1), np.linalg.norm(gv, axis=1)
+    abs_err = 0.5 * (np.abs(lu - glu) + np.abs(lv - glv))
+    rel_err = 0.5 * (np.abs(lu - glu) / np.maximum(glu, 1e-300) + np.abs(lv - glv) / np.maximum(glv, 1e-300))
+    return {"angle_deg": np.minimum(a_same, a_swap), "rel_size": rel_err, "abs_size": abs_err}
+
+
+def summarize_errors(err: dict[str, np.ndarray]) -> dict[str, float]:
+    """Table-1 style summary of :func:`matched_errors`."""
+    ang = err["angle_deg"]
+    return {
+        "mean_angle_deg": float(ang.mean()),
+        "std_angle_deg": float(ang.std()),
+        "median_angle_deg": float(np.median(ang)),
+        "pct_below_4_35": float(100.0 * (ang < PAPER_MARKS_DEG[0]).mean()),
+        "pct_below_10_97": float(100.0 * (ang < PAPER_MARKS_DEG[1]).mean()),
+        "mean_rel_size": float(err["rel_size"].mean()),
+        "mean_abs_size": float(err["abs_size"].mean()),
+    }
+
+
+def compare(u: np.ndarray, v: np.ndarray, gu: np.ndarray, gv: np.ndarray) -> dict[str, float]:
+    """Paper Table 1 metrics of a predicted field against ground truth."""
+    if u.shape != gu.shape or v.shape != gv.shape:
+        raise MeshError("field_mismatch", f"The fields have {len(u)} and {len(gu)} frames; they must match.")
+    return summarize_errors(matched_errors(u, v, gu, gv))

@@ -1,0 +1,359 @@
+"""Load, validate and normalise triangle meshes; per-face reference frames.
+
+Everything downstream (fields, network, quadrangulator, service) works on a
+:class:`TriMesh`: float64 vertices, int64 triangles, manifold edges, no NaNs.
+Bad input raises :class:`MeshError` with a machine-readable ``code`` and a
+sentence a person can act on.
+"""
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+SUPPORTED_FORMATS = ("obj", "ply", "stl", "off", "glb", "gltf")
+DEFAULT_MAX_FACES = 2_000_000
+#: zero-area faces are dropped silently only while they are at most this share of all faces
+MAX_DEGENERATE_FRACTION = 0.01
+
+
+class MeshError(ValueError):
+    """A mesh that cannot be used, with a stable ``code`` and a human ``detail`` sentence."""
+
+    def __init__(self, code: str, detail: str):
+        super().__init__(detail)
+        self.code = code
+        self.detail = detail
+
+
+@dataclass
+class TriMesh:
+    """A validated triangle mesh plus a report of what loading repaired."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    report: dict = field(default_factory=dict)
+
+    @property
+    def num_faces(self) -> int:
+        return int(len(self.faces))
+
+    def frames(self) -> "FaceFrames":
+        return face_frames(self.vertices, self.faces)
+
+    def bbox_diagonal(self) -> float:
+        return float(np.linalg.norm(self.vertices.max(0) - self.vertices.min(0)))
+
+    def to_trimesh(self):
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+
+@dataclass
+class FaceFrames:
+    """Per-face orthonormal frames: barycenter p, x along edge v0->v1, normal n, y = n × x."""
+
+    p: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    n: np.ndarray
+    area: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.p)
+
+    def to_local(self, vectors: np.ndarray) -> np.ndarray:
+        """World (m,3) vectors -> (m,2) coordinates in (x, y); the normal part is dropped."""
+        return np.stack([(vectors * self.x).sum(1), (vectors * self.y).sum(1)], axis=1)
+
+    def to_world(self, local: np.ndarray) -> np.ndarray:
+        """(m,2) coordinates in (x, y) -> (m,3) tangent vectors."""
+        return local[:, :1] * self.x + local[:, 1:2] * self.y
+
+
+def face_frames(vertices: np.ndarray, faces: np.ndarray) -> FaceFrames:
+    """Reference frame of every triangle (DESIGN.md, "Frame field conventions")."""
+    v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
+    e = v1 - v0
+    cross = np.cross(e, v2 - v0)
+    double_area = np.linalg.norm(cross, axis=1)
+    n = cross / np.maximum(double_area, 1e-300)[:, None]
+    x = e / np.maximum(np.linalg.norm(e, axis=1), 1e-300)[:, None]
+    y = np.cross(n, x)
+    return FaceFrames(p=(v0 + v1 + v2) / 3.0, x=x, y=y, n=n, area=0.5 * double_area)
+
+
+def detect_format(name: str | None) -> str:
+    """File extension (or format name) -> one of SUPPORTED_FORMATS, else MeshError."""
+    if not name:
+        raise MeshError("unsupported_format", "No file format given; use one of: " + ", ".join(SUPPORTED_FORMATS) + ".")
+    ext = Path(name).suffix.lower().lstrip(".") or name.lower().lstrip(".")
+    if ext not in SUPPORTED_FORMATS:
+        raise MeshError(
+            "unsupported_format",
+            f"Unsupported mesh format '{ext}'; use one of: {', '.join(SUPPORTED_FORMATS)}.",
+        )
+    return ext
+
+
+def load(
+    source: str | Path | bytes,
+    file_type: str | None = None,
+    *,
+    max_faces: int | None = DEFAULT_MAX_FACES,
+) -> TriMesh:
+    """Read a mesh from a path, or from bytes plus a format name, and validate it."""
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        if not path.is_file():
+            raise MeshError("not_found", f"Mesh file '{path}' does not exist.")
+        file_type = detect_format(file_type or path.name)
+        data = path.read_bytes()
+    else:
+        file_type = detect_format(file_type)
+        data = bytes(source)
+    if len(data) == 0 or not data.strip():
+        raise MeshError("empty_file", "The mesh file is empty.")
+    vertices, faces = _parse(data, file_type)
+    return validate(vertices, faces, max_faces=max_faces)
+
+
+def _parse(data: bytes, file_type: str) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    if file_type == "obj":
+        return _parse_obj(data)
+    try:
+        loaded = trimesh.load(io.BytesIO(data), file_type=file_type, process=False, force="mesh")
+    except Exception as exc:  # trimesh raises many types for broken files
+        raise MeshError("unparsable", f"Could not parse the {file_type.upper()} file: {_short(exc)}.") from None
+    vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=np.int64)
+    return vertices, faces.reshape(-1, 3) if faces.size else np.zeros((0, 3), np.int64)
+
+
+def _short(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return text[:200]
+
+
+def _parse_obj(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """OBJ reader that keeps polygons (fan-triangulated) and reports bad indices precisely."""
+    vertices, polygons, _ = read_obj_polygons(data)
+    return vertices, triangulate_polygons(polygons, len(vertices))
+
+
+def read_obj_polygons(
+    source: str | Path | bytes, groups: set[str] | None = None
+) -> tuple[np.ndarray, list[list[int]], list[str]]:
+    """Parse an OBJ into (vertices, polygons as 0-based index lists, group name per polygon).
+
+    With ``groups`` only polygons of those groups are returned; the vertex list is
+    always complete, so indices stay those of the file.
+    """
+    text = Path(source).read_bytes() if isinstance(source, (str, Path)) else source
+    try:
+        lines = text.decode("utf-8", errors="strict").splitlines()
+    except UnicodeDecodeError:
+        raise MeshError("unparsable", "Could not parse the OBJ file: it is not text.") from None
+    verts: list[list[float]] = []
+    polys: list[list[int]] = []
+    poly_groups: list[str] = []
+    group = "default"
+    for lineno, line in enumerate(lines, 1):
+        parts = line.split()
+        if not parts:
+            continue
+        tag = parts[0]
+        try:
+            if tag == "v":
+                verts.append([float(parts[1]), float(parts[2]), float(parts[3])])
+            elif tag == "f":
+                idx = []
+                for token in parts[1:]:
+                    i = int(token.split("/")[0])
+                    idx.append(i - 1 if i > 0 else len(verts) + i)
+                if len(idx) < 3:
+                    raise ValueError("a face needs at least three vertices")
+                if groups is None or group in groups:
+                    polys.append(idx)
+                    poly_groups.append(group)
+            elif tag == "g" or tag == "o":
+                group = parts[1] if len(parts) > 1 else "default"
+        except (ValueError, IndexError) as exc:
+            raise MeshError("unparsable", f"Could not parse the OBJ file at line {lineno}: {_short(exc)}.") from None
+    return np.asarray(verts, dtype=np.float64).reshape(-1, 3), polys, poly_groups
+
+
+def triangulate_polygons(polygons: list[list[int]], num_vertices: int) -> np.ndarray:
+    """Fan-triangulate polygons; an index outside the vertex list is a MeshError."""
+    tris = [(p[0], p[i], p[i + 1]) for p in polygons for i in range(1, len(p) - 1)]
+    faces = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    if faces.size and (faces.min() < 0 or faces.max() >= num_vertices):
+        bad = int(((faces < 0) | (faces >= num_vertices)).any(axis=1).sum())
+        raise MeshError(
+            "bad_index",
+            f"{bad} face(s) reference vertices that do not exist (the file has {num_vertices} vertices).",
+        )
+    return faces
+
+
+def validate(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    max_faces: int | None = DEFAULT_MAX_FACES,
+) -> TriMesh:
+    """Check and normalise a triangle soup: finite, indexed, manifold, not degenerate.
+
+    Repairs that are safe are done and counted in ``report``: duplicate vertices
+    merged, unreferenced vertices dropped, a few zero-area faces removed, winding
+    made consistent.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    report: dict = {"input_vertices": int(len(vertices)), "input_faces": int(len(faces))}
+    if len(faces) == 0:
+        raise MeshError("no_faces", "The mesh has no faces (a point cloud or an empty mesh cannot be quadrangulated).")
+    if max_faces is not None and len(faces) > max_faces:
+        raise MeshError("too_many_faces", f"The mesh has {len(faces)} faces; the limit is {max_faces}.")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        bad = int(((faces < 0) | (faces >= len(vertices))).any(axis=1).sum())
+        raise MeshError("bad_index", f"{bad} face(s) reference vertices that do not exist (the mesh has {len(vertices)} vertices).")
+    if not np.isfinite(vertices).all():
+        bad = int((~np.isfinite(vertices)).any(axis=1).sum())
+        raise MeshError("non_finite", f"{bad} vertex coordinate(s) are NaN or infinite.")
+
+    # merge exact duplicates (STL and some exporters split every corner)
+    extent = float(np.abs(vertices).max()) or 1.0
+    keys = np.round(vertices / (extent * 1e-9)).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    report["merged_vertices"] = int(len(vertices) - len(first))
+    vertices, faces = vertices[first], inverse[faces]
+
+    # faces that collapsed to an edge or point, and exact zero-area faces
+    collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    frames = face_frames(vertices, faces)
+    scale = max(float(np.linalg.norm(vertices.max(0) - vertices.min(0))), 1e-300)
+    degenerate = collapsed | (frames.area <= scale**2 * 1e-14)
+    n_deg = int(degenerate.sum())
+    if n_deg:
+        if n_deg > MAX_DEGENERATE_FRACTION * len(faces) and n_deg > 2:
+            raise MeshError(
+                "degenerate",
+                f"{n_deg} of {len(faces)} faces have zero area; too many to drop safely.",
+            )
+        faces = faces[~degenerate]
+    report["removed_degenerate_faces"] = n_deg
+    if len(faces) == 0:
+        raise MeshError("no_faces", "The mesh has no faces with non-zero area.")
+
+    # duplicate faces (same three vertices) make edges non-manifold; drop exact repeats
+    sorted_faces = np.sort(faces, axis=1)
+    _, keep = np.unique(sorted_faces, axis=0, return_index=True)
+    report["removed_duplicate_faces"] = int(len(faces) - len(keep))
+    faces = faces[np.sort(keep)]
+
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    nonmanifold = int((counts > 2).sum())
+    if nonmanifold:
+        raise MeshError(
+            "non_manifold",
+            f"The mesh has {nonmanifold} non-manifold edge(s) shared by more than two faces.",
+        )
+
+    used = np.unique(faces)
+    report["removed_unreferenced_vertices"] = int(len(vertices) - len(used))
+    remap = np.full(len(vertices), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    vertices, faces = vertices[used], remap[faces]
+
+    faces, flipped = _orient_consistently(faces)
+    if flipped < 0:
+        raise MeshError("non_orientable", "The mesh is not orientable (e.g. a Möbius strip).")
+    report["reoriented_faces"] = flipped
+    report["vertices"] = int(len(vertices))
+    report["faces"] = int(len(faces))
+    return TriMesh(vertices=vertices, faces=faces, report=report)
+
+
+def _orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Flip faces so that every interior edge is traversed in opposite directions.
+
+    Breadth-first over face adjacency per connected component, keeping each
+    component's majority orientation; returns the number of flipped faces, or -1
+    when the surface is not orientable.
+    """
+    from collections import deque
+
+    m = len(faces)
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    _, edge_id = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True)
+    edge_id = edge_id.reshape(-1)
+    order = np.argsort(edge_id, kind="stable")
+    pair = np.nonzero(edge_id[order][1:] == edge_id[order][:-1])[0]
+    h0, h1 = order[pair], order[pair + 1]
+    f0, f1 = h0 // 3, h1 // 3
+    # same direction along the shared edge => the two faces disagree in orientation
+    disagree = (directed[h0, 0] == directed[h1, 0]).astype(np.int8)
+    if not disagree.any():
+        return faces, 0
+    src = np.concatenate([f0, f1])
+    dst = np.concatenate([f1, f0])
+    flag = np.concatenate([disagree, disagree])
+    by_src = np.argsort(src, kind="stable")
+    dst, flag = dst[by_src].tolist(), flag[by_src].tolist()
+    start = np.searchsorted(src[by_src], np.arange(m + 1)).tolist()
+    flip = [-1] * m
+    components = []
+    for root in range(m):
+        if flip[root] >= 0:
+            continue
+        flip[root] = 0
+        members = [root]
+        queue = deque([root])
+        while queue:
+            f = queue.popleft()
+            for k in range(start[f], start[f + 1]):
+                g, want = dst[k], flip[f] ^ flag[k]
+                if flip[g] < 0:
+                    flip[g] = want
+                    members.append(g)
+                    queue.append(g)
+                elif flip[g] != want:
+                    return faces, -1
+        components.append(members)
+    sel = np.asarray(flip, dtype=bool)
+    for members in components:
+        idx = np.asarray(members)
+        if sel[idx].sum() * 2 > len(idx):
+            sel[idx] = ~sel[idx]
+    out = faces.copy()
+    out[sel] = out[sel][:, [0, 2, 1]]
+    return out, int(sel.sum())
+
+
+def edge_topology(faces: np.ndarray) -> dict:
+    """Unique undirected edges of a triangle mesh and, per edge, its one or two faces.
+
+    Returns ``edges`` (E,2) sorted pairs, ``edge_faces`` (E,2): slot 0 the face that
+    runs the edge low->high, slot 1 the face that runs it high->low, -1 where absent
+    (boundary), and ``face_edges`` (m,3): edge k of face f joins corners k and k+1.
+    """
+    m = len(faces)
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    und = np.sort(directed, axis=1)
+    edges, edge_id = np.unique(und, axis=0, return_inverse=True)
+    edge_id = edge_id.reshape(-1)
+    edge_faces = np.full((len(edges), 2), -1, dtype=np.int64)
+    face_of = np.repeat(np.arange(m), 3)
+    forward = directed[:, 0] == und[:, 0]
+    # the face that traverses the edge low->high goes in slot 0, the other in slot 1
+    edge_faces[edge_id[forward], 0] = face_of[forward]
+    edge_faces[edge_id[~forward], 1] = face_of[~forward]
+    return {"edges": edges, "edge_faces": edge_faces, "face_edges": edge_id.reshape(m, 3)}

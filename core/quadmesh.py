@@ -1,0 +1,81 @@
+"""Pure quad meshes as numpy arrays: OBJ I/O, edges, valences, topology checks."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from core.mesh import MeshError
+
+
+def polygons_to_quads(vertices: np.ndarray, polygons: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Keep only the referenced vertices of a pure-quad polygon list; (V, Q (k,4))."""
+    if any(len(p) != 4 for p in polygons):
+        raise MeshError("not_quads", "The quad mesh contains faces that are not quads.")
+    if not polygons:
+        raise MeshError("no_faces", "The quad mesh has no faces.")
+    quads = np.asarray(polygons, dtype=np.int64)
+    used, inverse = np.unique(quads, return_inverse=True)
+    return np.asarray(vertices, float)[used], inverse.reshape(-1, 4)
+
+
+def quad_edges(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique undirected edges (E,2) and, per edge, how many quads use it."""
+    e = np.sort(np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    edges, counts = np.unique(e, axis=0, return_counts=True)
+    return edges, counts
+
+
+def boundary_vertices(quads: np.ndarray, num_vertices: int) -> np.ndarray:
+    edges, counts = quad_edges(quads)
+    mask = np.zeros(num_vertices, dtype=bool)
+    mask[edges[counts == 1].ravel()] = True
+    return mask
+
+
+def valences(quads: np.ndarray, num_vertices: int) -> np.ndarray:
+    """Number of edges at each vertex."""
+    edges, _ = quad_edges(quads)
+    return np.bincount(edges.ravel(), minlength=num_vertices)
+
+
+def irregular_vertices(quads: np.ndarray, num_vertices: int) -> dict[int, np.ndarray]:
+    """Interior vertices with valence != 4 and boundary vertices with valence not in (2, 3), by valence."""
+    val = valences(quads, num_vertices)
+    bnd = boundary_vertices(quads, num_vertices)
+    used = np.zeros(num_vertices, dtype=bool)
+    used[quads.ravel()] = True
+    irregular = used & np.where(bnd, (val != 3) & (val != 2), val != 4)
+    return {int(k): np.nonzero(irregular & (val == k))[0] for k in np.unique(val[irregular])}
+
+
+def topology_report(quads: np.ndarray, num_vertices: int) -> dict:
+    """Manifoldness, closedness, orientation consistency and Euler characteristic."""
+    directed = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
+    edges, counts = quad_edges(quads)
+    _, dcounts = np.unique(directed, axis=0, return_counts=True)
+    used = np.unique(quads)
+    return {
+        "manifold_edges": bool((counts <= 2).all()),
+        "closed": bool((counts == 2).all()),
+        "consistently_oriented": bool((dcounts == 1).all()),
+        "boundary_edges": int((counts == 1).sum()),
+        "euler_characteristic": int(len(used) - len(edges) + len(quads)),
+    }
+
+
+def write_obj(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Write polygons as they are (``f a b c d`` for quads), 1-based."""
+    Path(path).write_text(obj_text(vertices, faces))
+
+
+def obj_text(vertices: np.ndarray, faces: np.ndarray) -> str:
+    lines = ["# quadfield"]
+    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(vertices, float)]
+    lines += ["f " + " ".join(str(int(i) + 1) for i in f) for f in np.asarray(faces)]
+    return "\n".join(lines) + "\n"
+
+
+def triangulate_quads(quads: np.ndarray) -> np.ndarray:
+    """Split every quad along its 0-2 diagonal: (2k,3), triangles 2i and 2i+1 come from quad i."""
+    return np.stack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]], axis=1).reshape(-1, 3)
