@@ -1,0 +1,41 @@
+"""Resampling a triangle mesh to a target face count (isotropic remeshing, decimation).
+
+Uses gpytoolbox's Botsch–Kobbelt remesher (MIT) and, for large reductions, pyfqmr's
+quadric decimation (MIT) first, which is much faster than remeshing straight down.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from core.mesh import face_frames
+
+
+def edge_length_for_faces(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> float:
+    """Edge length of equilateral triangles that tile the surface in ``target_faces`` faces."""
+    area = float(face_frames(vertices, faces).area.sum())
+    return float(np.sqrt(area / target_faces * 4.0 / np.sqrt(3.0)))
+
+
+def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric edge-collapse decimation to about ``target_faces`` faces."""
+    import pyfqmr
+
+    simplifier = pyfqmr.Simplify()
+    simplifier.setMesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int32))
+    simplifier.simplify_mesh(target_count=int(target_faces), aggressiveness=7, preserve_border=True, verbose=False)
+    v, f, _ = simplifier.getMesh()
+    return np.asarray(v, np.float64), np.asarray(f, np.int64)
+
+
+def isotropic_remesh(
+    vertices: np.ndarray, faces: np.ndarray, target_faces: int, iterations: int = 5
+) -> tuple[np.ndarray, np.ndarray]:
+    """Remesh to roughly ``target_faces`` near-equilateral triangles, boundaries kept."""
+    import gpytoolbox
+
+    v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    if len(f) > 3 * target_faces:
+        v, f = decimate(v, f, 2 * target_faces)
+    h = edge_length_for_faces(v, f, target_faces)
+    u, g = gpytoolbox.remesh_botsch(v, f.astype(np.int32), iterations, h, True)
+    return np.asarray(u, np.float64), np.asarray(g, np.int64)

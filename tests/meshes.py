@@ -1,0 +1,107 @@
+"""Small meshes generated in code, and the MakeHuman body, for tests and benchmarks."""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+MAKEHUMAN = Path(__file__).resolve().parents[1].parent / "shared" / "makehuman"
+BASE_OBJ = MAKEHUMAN / "3dobjs" / "base.obj"
+
+
+def torus(n_major: int = 48, n_minor: int = 24, R: float = 2.0, r: float = 0.7, quads: bool = False):
+    """Torus around z; grid quads (or their triangles) aligned with the principal directions."""
+    i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
+    phi, theta = 2 * np.pi * i / n_major, 2 * np.pi * j / n_minor
+    V = np.stack([(R + r * np.cos(theta)) * np.cos(phi), (R + r * np.cos(theta)) * np.sin(phi), r * np.sin(theta)], -1).reshape(-1, 3)
+    idx = lambda a, b: (a % n_major) * n_minor + (b % n_minor)
+    Q = np.stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)], -1).reshape(-1, 4)
+    return (V, Q) if quads else (V, np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]]))
+
+
+def grid(nx: int = 10, ny: int = 8, shear: float = 0.0, quads: bool = True):
+    """Planar (optionally sheared) grid in z = 0 with boundary."""
+    i, j = np.meshgrid(np.arange(nx + 1), np.arange(ny + 1), indexing="ij")
+    V = np.stack([i + shear * j, j * 1.0, np.zeros_like(i, dtype=float)], -1).reshape(-1, 3).astype(float)
+    idx = lambda a, b: a * (ny + 1) + b
+    a, b = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    Q = np.stack([idx(a, b), idx(a + 1, b), idx(a + 1, b + 1), idx(a, b + 1)], -1).reshape(-1, 4)
+    return (V, Q) if quads else (V, np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]]))
+
+
+def cube(n: int = 8, quads: bool = True):
+    """Unit cube surface, n×n quads per side, closed, 8 valence-3 corners."""
+    V, Q = _cube_grid(n)
+    return (V, Q) if quads else (V, np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]]))
+
+
+def _cube_grid(n: int):
+    verts: dict[tuple, int] = {}
+    quads = []
+    def vid(p):
+        key = tuple(np.round(p * 2 * n).astype(int))
+        if key not in verts:
+            verts[key] = len(verts)
+        return verts[key]
+    for axis in range(3):
+        for side in (0, 1):
+            a1, a2 = [k for k in range(3) if k != axis]
+            for i in range(n):
+                for j in range(n):
+                    corners = []
+                    for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                        p = np.zeros(3)
+                        p[axis] = side
+                        p[a1], p[a2] = (i + di) / n, (j + dj) / n
+                        corners.append(vid(p))
+                    if (side == 1) == (axis == 1):
+                        corners = corners[::-1]
+                    quads.append(corners)
+    V = np.zeros((len(verts), 3))
+    for key, k in verts.items():
+        V[k] = np.asarray(key) / (2 * n)
+    V -= 0.5
+    Q = np.asarray(quads)
+    # orient outward: flip if the first quad's normal points inward
+    c = V[Q].mean(1)
+    nrm = np.cross(V[Q[:, 1]] - V[Q[:, 0]], V[Q[:, 2]] - V[Q[:, 0]])
+    flip = (nrm * c).sum(1) < 0
+    Q[flip] = Q[flip][:, ::-1]
+    return V, Q
+
+
+def sphere(subdivisions: int = 3):
+    import trimesh
+
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    return np.asarray(s.vertices, float), np.asarray(s.faces, np.int64)
+
+
+@lru_cache(maxsize=None)
+def body_quads() -> tuple[np.ndarray, np.ndarray]:
+    """MakeHuman hm08 body group: 13380 vertices, 13378 quads, closed (decimetres)."""
+    from core.mesh import read_obj_polygons
+    from core.quadmesh import polygons_to_quads
+
+    V, P, _ = read_obj_polygons(BASE_OBJ, groups={"body"})
+    return polygons_to_quads(V, P)
+
+
+@lru_cache(maxsize=None)
+def body_q() -> tuple[np.ndarray, np.ndarray]:
+    """The body after one Catmull–Clark step (53512 quads): the expert mesh Q."""
+    from core.subdivide import catmull_clark
+
+    return catmull_clark(*body_quads(), steps=1)
+
+
+@lru_cache(maxsize=None)
+def body_triangles(target_faces: int = 40000) -> tuple[np.ndarray, np.ndarray]:
+    """An isotropic remesh of Q' (two CC steps) with about ``target_faces`` triangles: T."""
+    from core.quadmesh import triangulate_quads
+    from core.remesh import isotropic_remesh
+    from core.subdivide import catmull_clark
+
+    V2, Q2 = catmull_clark(*body_quads(), steps=2)
+    return isotropic_remesh(V2, triangulate_quads(Q2), target_faces)
