@@ -148,14 +148,21 @@ def matched_errors(u: np.ndarray, v: np.ndarray, gu: np.ndarray, gv: np.ndarray)
     """
     a_same = 0.5 * (line_angle_deg(u, gu) + line_angle_deg(v, gv))
     a_swap = 0.5 * (line_angle_deg(v, gu) + line_angle_deg(u, gv))
-    swap = a_swap < a_same
-    pu = np.where(swap[:, None], v, u)
-    pv = np.where(swap[:, None], u, v)
-    lu, lv = np.linalg.norm(pu, axis=1), np.linalg.norm(pv, axis=1)
+    lu, lv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
     glu, glv = np.linalg.norm(gu, axis=1), np.linalg.norm(gv, axis=1)
-    abs_err = 0.5 * (np.abs(lu - glu) + np.abs(lv - glv))
-    rel_err = 0.5 * (np.abs(lu - glu) / np.maximum(glu, 1e-300) + np.abs(lv - glv) / np.maximum(glv, 1e-300))
-    return {"angle_deg": np.minimum(a_same, a_swap), "rel_size": rel_err, "abs_size": abs_err}
+    gl_u, gl_v = np.maximum(glu, 1e-300), np.maximum(glv, 1e-300)
+    abs_same = 0.5 * (np.abs(lu - glu) + np.abs(lv - glv))
+    abs_swap = 0.5 * (np.abs(lv - glu) + np.abs(lu - glv))
+    rel_same = 0.5 * (np.abs(lu - glu) / gl_u + np.abs(lv - glv) / gl_v)
+    rel_swap = 0.5 * (np.abs(lv - glu) / gl_u + np.abs(lu - glv) / gl_v)
+    # ties in angle (up to rounding) are broken by size, so the result is symmetric
+    tie = np.abs(a_swap - a_same) <= 1e-9
+    swap = np.where(tie, rel_swap < rel_same, a_swap < a_same)
+    return {
+        "angle_deg": np.minimum(a_same, a_swap),
+        "rel_size": np.where(swap, rel_swap, rel_same),
+        "abs_size": np.where(swap, abs_swap, abs_same),
+    }
 
 
 def summarize_errors(err: dict[str, np.ndarray]) -> dict[str, float]:

@@ -1,7 +1,7 @@
 """Ground-truth frame field of a triangle mesh from an expert quad mesh (paper §3.1).
 
 For each triangle's barycenter: closest point c on the quad mesh Q, the quad
-(q0 q1 q2 q3) containing it, its distances d1..d4 to the edges e1 = q0q1,
+(q0 q1 q2 q3) containing it, its distances d1..d4 to the lines of the edges e1 = q0q1,
 e2 = q1q2, e3 = q3q2 (reversed), e4 = q0q3 (reversed), and
 
     u = d3/(d1+d3) e1 + d1/(d1+d3) e3,   v = d4/(d2+d4) e2 + d2/(d2+d4) e4,
@@ -19,9 +19,10 @@ from core.mesh import face_frames
 from core.quadmesh import triangulate_quads
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _line_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from p to the line through a and b (rows)."""
     ab = b - a
-    t = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
+    t = ((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300)
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
@@ -40,10 +41,10 @@ def quad_frames_at(points: np.ndarray, quad_vertices: np.ndarray, quads: np.ndar
     q = quad_vertices[quads[qi]]  # (m,4,3)
     q0, q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     e1, e2, e3, e4 = q1 - q0, q2 - q1, q2 - q3, q3 - q0
-    d1 = _segment_distance(closest, q0, q1)
-    d2 = _segment_distance(closest, q1, q2)
-    d3 = _segment_distance(closest, q3, q2)
-    d4 = _segment_distance(closest, q0, q3)
+    d1 = _line_distance(closest, q0, q1)
+    d2 = _line_distance(closest, q1, q2)
+    d3 = _line_distance(closest, q3, q2)
+    d4 = _line_distance(closest, q0, q3)
     s13 = np.maximum(d1 + d3, 1e-300)[:, None]
     s24 = np.maximum(d2 + d4, 1e-300)[:, None]
     u = (d3[:, None] / s13) * e1 + (d1[:, None] / s13) * e3

@@ -65,6 +65,10 @@ class FaceFrames:
     def __len__(self) -> int:
         return len(self.p)
 
+    def take(self, index: np.ndarray) -> "FaceFrames":
+        """Frames of the faces in ``index`` (fancy indexing)."""
+        return FaceFrames(self.p[index], self.x[index], self.y[index], self.n[index], self.area[index])
+
     def to_local(self, vectors: np.ndarray) -> np.ndarray:
         """World (m,3) vectors -> (m,2) coordinates in (x, y); the normal part is dropped."""
         return np.stack([(vectors * self.x).sum(1), (vectors * self.y).sum(1)], axis=1)

@@ -10,7 +10,7 @@ def catmull_clark(vertices: np.ndarray, quads: np.ndarray, steps: int = 1) -> tu
 
     New vertex layout per step: original vertices, then one per edge, then one per face.
     Boundary edges use midpoints and boundary vertices the cubic B-spline rule
-    (3/4 P + 1/8 (a + b)), so open borders stay smooth curves.
+    (3/4 P + 1/8 (a + b)), so open borders stay smooth curves; corners stay fixed.
     """
     V = np.asarray(vertices, dtype=np.float64)
     Q = np.asarray(quads, dtype=np.int64)
@@ -61,7 +61,8 @@ def _step(V: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     np.add.at(nb_sum, bnd_edges[:, 0], V[bnd_edges[:, 1]])
     np.add.at(nb_sum, bnd_edges[:, 1], V[bnd_edges[:, 0]])
     nb_count = np.bincount(bnd_edges.ravel(), minlength=n)
-    corner = on_boundary & (nb_count != 2)  # boundary vertices that are not on a simple curve stay put
+    # corners (a boundary vertex of a single face) and non-simple boundary vertices stay put
+    corner = on_boundary & ((nb_count != 2) | (val == 2))
     smooth_bnd = on_boundary & ~corner
     new_v[smooth_bnd] = 0.75 * V[smooth_bnd] + 0.125 * nb_sum[smooth_bnd]
     new_v[corner] = V[corner]

@@ -1,0 +1,124 @@
+"""The classical baseline: a smooth cross field that follows principal curvature directions.
+
+Principal directions (libigl) are noisy where curvature is nearly umbilic, so the field
+is the smoothest 4-RoSy field that follows them where curvature is strongly anisotropic
+(and follows boundary tangents on open meshes): a sparse least-squares problem on the
+complex 4th-power representation z_f = exp(4iθ_f), solved with scipy.sparse. Sizes are
+uniform: both vectors have the target edge length.
+"""
+from __future__ import annotations
+
+import igl
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from core.field import FrameField
+from core.mesh import FaceFrames, MeshError, TriMesh, edge_topology
+
+#: weight of following principal directions relative to smoothness, where anisotropy is high
+CURVATURE_WEIGHT = 1.0
+#: weight of following the boundary tangent in faces touching the boundary
+BOUNDARY_WEIGHT = 100.0
+#: tiny pull towards each face's x axis so the problem is never singular (flat regions)
+REGULARIZER = 1e-6
+
+
+def default_edge_length(mesh: TriMesh) -> float:
+    """Twice the mean edge length of the input: quads a little coarser than its triangles."""
+    e = mesh.vertices[mesh.faces[:, [1, 2, 0]]] - mesh.vertices[mesh.faces]
+    return float(2.0 * np.linalg.norm(e, axis=2).mean())
+
+
+def _angles_in_frames(frames: FaceFrames, directions: np.ndarray) -> np.ndarray:
+    """Angle of each (m,3) direction in its face's (x, y) basis."""
+    return np.arctan2((directions * frames.y).sum(1), (directions * frames.x).sum(1))
+
+
+def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np.ndarray]:
+    """Per face: unit 4th-power target from principal directions, and its confidence in [0, 1]."""
+    try:
+        pd1, _, pv1, pv2, _ = igl.principal_curvature(mesh.vertices, mesh.faces)
+    except Exception as exc:  # libigl fails on some tiny or degenerate inputs
+        raise MeshError("curvature_failed", f"Principal curvature could not be computed: {exc}.") from None
+    pd1 = np.nan_to_num(np.asarray(pd1, float))
+    aniso = np.nan_to_num(np.abs(np.asarray(pv1, float) - np.asarray(pv2, float)))
+    z = np.zeros(len(frames), dtype=np.complex128)
+    for c in range(3):
+        vid = mesh.faces[:, c]
+        theta = _angles_in_frames(frames, pd1[vid])
+        z += aniso[vid] * np.exp(4j * theta)
+    magnitude = np.abs(z) / 3.0
+    scale = np.percentile(magnitude, 75) if np.any(magnitude > 0) else 1.0
+    confidence = np.clip(magnitude / max(scale, 1e-300), 0.0, 1.0) ** 2
+    target = np.where(np.abs(z) > 0, z / np.maximum(np.abs(z), 1e-300), 1.0)
+    return target, confidence
+
+
+def smooth_cross_field(
+    mesh: TriMesh,
+    frames: FaceFrames,
+    target: np.ndarray,
+    weight: np.ndarray,
+) -> np.ndarray:
+    """Per-face angle θ_f of the smoothest cross field close to ``target`` (4th powers) with ``weight``."""
+    topo = edge_topology(mesh.faces)
+    edges, ef = topo["edges"], topo["edge_faces"]
+    interior = (ef >= 0).all(axis=1)
+    e_int, f, g = edges[interior], ef[interior, 0], ef[interior, 1]
+    d = mesh.vertices[e_int[:, 1]] - mesh.vertices[e_int[:, 0]]
+    alpha_f = np.arctan2((d * frames.y[f]).sum(1), (d * frames.x[f]).sum(1))
+    alpha_g = np.arctan2((d * frames.y[g]).sum(1), (d * frames.x[g]).sum(1))
+    # the cross relative to the shared edge must agree on both sides
+    w_edge = np.sqrt((d * d).sum(1) / (frames.area[f] + frames.area[g] + 1e-300))
+    rows = np.arange(len(f))
+    m = len(frames)
+    smooth = sp.coo_matrix(
+        (
+            np.concatenate([w_edge * np.exp(-4j * alpha_f), -w_edge * np.exp(-4j * alpha_g)]),
+            (np.concatenate([rows, rows]), np.concatenate([f, g])),
+        ),
+        shape=(len(f), m),
+    ).tocsr()
+    w_data = np.sqrt(np.maximum(weight, 0.0) + REGULARIZER)
+    data = sp.diags(w_data)
+    A = sp.vstack([smooth, data]).tocsc()
+    b = np.concatenate([np.zeros(len(f), np.complex128), w_data * np.where(weight > 0, target, 1.0)])
+    AhA = (A.conj().T @ A).tocsc()
+    z = spla.spsolve(AhA, A.conj().T @ b)
+    return np.angle(z) / 4.0
+
+
+def boundary_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np.ndarray]:
+    """4th-power targets along boundary edges (the tangent) for the faces that own them."""
+    topo = edge_topology(mesh.faces)
+    ef = topo["edge_faces"]
+    owner = ef.max(axis=1)
+    boundary = (ef < 0).any(axis=1)
+    target = np.ones(len(frames), np.complex128)
+    mask = np.zeros(len(frames), dtype=bool)
+    if boundary.any():
+        e, face = topo["edges"][boundary], owner[boundary]
+        d = mesh.vertices[e[:, 1]] - mesh.vertices[e[:, 0]]
+        z = np.zeros(len(frames), np.complex128)
+        np.add.at(z, face, np.exp(4j * _angles_in_frames(frames.take(face), d)))
+        mask = np.abs(z) > 0
+        target[mask] = z[mask] / np.abs(z[mask])
+    return target, mask
+
+
+def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameField:
+    """Cross field aligned with principal curvature directions, uniformly sized by ``edge_length``."""
+    if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
+        raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
+    h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
+    frames = mesh.frames()
+    target, confidence = principal_targets(mesh, frames)
+    weight = CURVATURE_WEIGHT * confidence
+    b_target, b_mask = boundary_targets(mesh, frames)
+    target = np.where(b_mask, b_target, target)
+    weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)
+    theta = smooth_cross_field(mesh, frames, target, weight)
+    u = h * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    v = h * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
+    return FrameField(frames, u, v)

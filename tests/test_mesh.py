@@ -1,0 +1,114 @@
+"""core.mesh: loading every format, validation errors, repairs, reference frames."""
+import io
+
+import numpy as np
+import pytest
+import trimesh
+
+from core.mesh import MeshError, face_frames, load, validate
+from meshes import BASE_OBJ, sphere, torus
+
+
+def _export(fmt: str) -> bytes:
+    V, F = sphere(2)
+    return trimesh.Trimesh(V, F, process=False).export(file_type=fmt)
+
+
+@pytest.mark.parametrize("fmt", ["obj", "ply", "stl", "off", "glb"])
+def test_every_format_loads_the_same_closed_mesh(fmt):
+    data = _export(fmt)
+    mesh = load(data if isinstance(data, bytes) else data.encode(), fmt)
+    V, F = sphere(2)
+    assert mesh.num_faces == len(F)
+    assert len(mesh.vertices) == len(V)  # STL's split corners are merged back
+    assert trimesh.Trimesh(mesh.vertices, mesh.faces).is_watertight
+
+
+def test_obj_polygons_are_triangulated(tmp_path):
+    path = tmp_path / "quad.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nf 1 2 3 4\nf 2 5 6 3\n")
+    mesh = load(path)
+    assert mesh.num_faces == 4
+
+
+def test_body_group_loads_from_path():
+    mesh = load(BASE_OBJ)
+    assert mesh.num_faces > 2 * 13378
+
+
+@pytest.mark.parametrize(
+    "data, fmt, code",
+    [
+        (b"", "obj", "empty_file"),
+        (b"   \n", "ply", "empty_file"),
+        (b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "obj", "no_faces"),
+        (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "obj", "bad_index"),
+        (b"v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj", "non_finite"),
+        (b"v 0 0 inf\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj", "non_finite"),
+        (b"v 0 0 zero\n", "obj", "unparsable"),
+        (bytes(range(256)) * 8, "ply", "unparsable"),
+        (bytes(range(256)) * 8, "glb", "unparsable"),
+        (b"v 0 0 0\n", "xyz", "unsupported_format"),
+    ],
+)
+def test_bad_input_gives_its_named_error(data, fmt, code):
+    with pytest.raises(MeshError) as err:
+        load(data, fmt)
+    assert err.value.code == code
+    assert err.value.detail.endswith(".")
+
+
+def test_non_manifold_edges_are_counted():
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float)
+    F = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    with pytest.raises(MeshError) as err:
+        validate(V, F)
+    assert err.value.code == "non_manifold"
+    assert "1 non-manifold edge" in err.value.detail
+
+
+def test_face_limit():
+    V, F = sphere(2)
+    with pytest.raises(MeshError) as err:
+        validate(V, F, max_faces=100)
+    assert err.value.code == "too_many_faces" and "320" in err.value.detail
+
+
+def test_few_zero_area_faces_are_removed_and_reported():
+    V, F = torus(24, 12)
+    V = np.concatenate([V, [[9.0, 9.0, 9.0]]])
+    F = np.concatenate([F, [[0, 1, 0]]])  # one collapsed face
+    mesh = validate(V, F)
+    assert mesh.report["removed_degenerate_faces"] == 1
+    assert mesh.num_faces == len(F) - 1
+    assert mesh.report["removed_unreferenced_vertices"] == 1
+
+
+def test_many_zero_area_faces_are_refused():
+    V = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [0, 1, 0]], float)
+    F = np.array([[0, 1, 2], [1, 2, 3], [0, 2, 3], [0, 1, 4]])
+    with pytest.raises(MeshError) as err:
+        validate(V, F)
+    assert err.value.code == "degenerate"
+
+
+def test_inconsistent_winding_is_repaired():
+    V, F = sphere(2)
+    F = F.copy()
+    F[::7] = F[::7][:, ::-1]
+    mesh = validate(V, F)
+    assert mesh.report["reoriented_faces"] == len(F[::7])
+    assert trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).is_winding_consistent
+
+
+def test_face_frames_are_orthonormal_and_follow_the_convention():
+    V, F = torus(24, 12)
+    fr = face_frames(V, F)
+    e = V[F[:, 1]] - V[F[:, 0]]
+    assert np.allclose(fr.x, e / np.linalg.norm(e, axis=1)[:, None])
+    assert np.allclose(fr.y, np.cross(fr.n, fr.x))
+    for a, b in [(fr.x, fr.y), (fr.x, fr.n), (fr.y, fr.n)]:
+        assert np.allclose((a * b).sum(1), 0, atol=1e-12)
+    assert np.allclose(fr.p, V[F].mean(1))
+    local = np.random.default_rng(0).normal(size=(len(F), 2))
+    assert np.allclose(fr.to_local(fr.to_world(local)), local)
