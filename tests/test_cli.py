@@ -1,0 +1,64 @@
+"""The quadfield CLI: core commands end to end, and one-line errors."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from core.quadmesh import triangulate_quads, write_obj
+from core.remesh import isotropic_remesh
+from core.subdivide import catmull_clark
+from meshes import torus
+
+
+def run(*args, check=True):
+    proc = subprocess.run([sys.executable, "-m", "core.cli", *args], capture_output=True, text=True, timeout=120)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+@pytest.fixture(scope="module")
+def torus_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    Vq, Qq = catmull_clark(*torus(24, 12, quads=True))
+    V2, Q2 = catmull_clark(Vq, Qq)
+    Vt, Ft = isotropic_remesh(V2, triangulate_quads(Q2), 6000)
+    write_obj(d / "Q.obj", Vq, Qq)
+    write_obj(d / "T.obj", Vt, Ft)
+    return d
+
+
+def test_gt_field_curvature_field_and_compare(torus_files):
+    d = torus_files
+    run("gt-field", "--quad", str(d / "Q.obj"), "--tri", str(d / "T.obj"), "-o", str(d / "gt.json"))
+    run("field", str(d / "T.obj"), "-o", str(d / "curv.json"), "--method", "curvature")
+    gt = json.loads((d / "gt.json").read_text())
+    assert gt["schema"] == "quadfield.frame_field/1" and gt["num_faces"] == len(gt["u"]) > 5000
+    out = json.loads(run("compare-fields", str(d / "curv.json"), str(d / "gt.json")).stdout)
+    assert set(out) == {"mean_angle_deg", "std_angle_deg", "median_angle_deg", "pct_below_4_35",
+                        "pct_below_10_97", "mean_rel_size", "mean_abs_size"}
+    # on a torus the expert grid follows the principal directions, and so does the baseline
+    assert out["mean_angle_deg"] < 5.0
+    same = json.loads(run("compare-fields", str(d / "gt.json"), str(d / "gt.json")).stdout)
+    assert same["mean_angle_deg"] < 1e-4 and same["pct_below_4_35"] == 100.0
+
+
+def test_errors_are_one_line_and_non_zero(torus_files, tmp_path):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    for args in [
+        ("field", str(tmp_path / "missing.obj"), "-o", "x.json", "--method", "curvature"),
+        ("field", str(bad), "-o", "x.json", "--method", "curvature"),
+        ("compare-fields", str(tmp_path / "nope.json"), str(tmp_path / "nope.json")),
+    ]:
+        proc = run(*args, check=False)
+        assert proc.returncode != 0
+        assert len(proc.stderr.strip().splitlines()) == 1 and "error" in proc.stderr
+        assert "Traceback" not in proc.stderr
+
+
+def test_every_command_has_help():
+    for cmd in ["gt-field", "field", "compare-fields"]:
+        assert "usage" in run(cmd, "--help").stdout
