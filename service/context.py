@@ -1,0 +1,27 @@
+"""What the routes share: settings, job store and service, metrics, model state, sync pool."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fastapi import Request
+
+from service.jobs import JobService
+from service.metrics import Metrics
+from service.model import ModelState
+from service.pool import ProcessPool
+from service.settings import Settings
+from service.store import JobStore
+
+
+@dataclass
+class ServiceContext:
+    settings: Settings
+    store: JobStore
+    metrics: Metrics
+    model: ModelState
+    jobs: JobService
+    sync_pool: ProcessPool
+
+
+def get_ctx(request: Request) -> ServiceContext:
+    return request.app.state.ctx

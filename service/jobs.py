@@ -1,0 +1,244 @@
+"""Job lifecycle: submit, run on an executor, record what happens, expire.
+
+Two executors share one interface: :class:`LocalExecutor` (the embedded process
+pool, the default) and :class:`CeleryExecutor` (Celery workers over Redis, when
+``QUADFIELD_REDIS_URL`` is set). Both report to :class:`JobService`, which owns
+the job store and the metrics.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+import uuid
+from concurrent.futures import ThreadPoolExecutor
+
+from service import pipeline
+from service.metrics import Metrics
+from service.pool import ProcessPool
+from service.settings import Settings
+from service.store import UNFINISHED, JobStore
+
+
+class JobService:
+    """The API's view of jobs; executors call :meth:`started`, :meth:`progress`, :meth:`finished`."""
+
+    def __init__(self, settings: Settings, store: JobStore, metrics: Metrics):
+        self.settings = settings
+        self.store = store
+        self.metrics = metrics
+        self.executor = CeleryExecutor(self) if settings.redis_url else LocalExecutor(self)
+        self._stop = threading.Event()
+        self._cleaner = threading.Thread(target=self._clean_loop, name="job-cleanup", daemon=True)
+        metrics.track_queue(lambda: store.count("queued"), lambda: store.count("running"))
+
+    @property
+    def backend(self) -> str:
+        return self.executor.name
+
+    def start(self) -> None:
+        self.executor.resume(self.store.ids_with_status(UNFINISHED, backend=self.backend))
+        self._cleaner.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.executor.stop()
+
+    def submit(self, inp: pipeline.JobInput, params: dict) -> str:
+        job_id = uuid.uuid4().hex
+        self.store.create(job_id, params, self.backend)
+        self.executor.submit(job_id, inp)
+        return job_id
+
+    def delete(self, job_id: str) -> bool:
+        job = self.store.get(job_id)
+        if job is None:
+            return False
+        if job["status"] in UNFINISHED:
+            self.executor.cancel(job_id)
+        return self.store.delete(job_id)
+
+    # ------------------------------------------------------------------ executor callbacks
+    def started(self, job_id: str, worker: dict) -> None:
+        self.store.update(job_id, status="running", started=time.time(), worker=worker)
+
+    def progress(self, job_id: str, stage: str, fraction: float) -> None:
+        self.store.update(job_id, status="running", stage=stage, progress=round(float(fraction), 4))
+
+    def finished(self, job_id: str, outcome) -> None:
+        """Record an :class:`service.pool.Outcome` (files of a success are already in the job dir)."""
+        now = time.time()
+        job = self.store.get(job_id)
+        if job is None:  # deleted while running
+            self.store.delete(job_id)
+            return
+        expires = now + self.settings.result_ttl_s
+        if outcome.ok:
+            summary = outcome.summary
+            self.metrics.observe_timings(summary.get("timings"))
+            self.store.update(
+                job_id, status="succeeded", stage="done", progress=1.0, finished=now, expires=expires,
+                timings=summary.get("timings"), quality=summary.get("quality"), report=summary.get("report"),
+            )
+        else:
+            self.store.update(
+                job_id, status="failed", finished=now, expires=expires, error_code=outcome.code, error_detail=outcome.detail
+            )
+        label = "succeeded" if outcome.ok else outcome.code
+        self.metrics.jobs.labels(outcome=label).inc()
+        if job.get("started"):
+            self.metrics.job_seconds.labels(outcome="succeeded" if outcome.ok else "failed").observe(now - job["started"])
+
+    def _clean_loop(self) -> None:
+        while not self._stop.wait(self.settings.cleanup_interval_s):
+            self.store.remove_expired()
+
+
+class LocalExecutor:
+    """Jobs wait in a FIFO queue for one of ``settings.workers`` process slots."""
+
+    name = "local"
+
+    def __init__(self, service: JobService):
+        self.service = service
+        settings = service.settings
+        self.pool = ProcessPool(settings.workers, settings.threads_per_job)
+        self._threads = ThreadPoolExecutor(max_workers=settings.workers, thread_name_prefix="job")
+        self._pids: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    def resume(self, job_ids: list[str]) -> None:
+        """Jobs left unfinished by a previous process cannot be resumed: fail them with the reason."""
+        from service.pool import Outcome
+
+        for job_id in job_ids:
+            self.service.finished(job_id, Outcome("error", code="interrupted", detail="The service restarted while the job was pending."))
+
+    def submit(self, job_id: str, inp: pipeline.JobInput) -> None:
+        self._threads.submit(self._run, job_id, inp)
+
+    def _run(self, job_id: str, inp: pipeline.JobInput) -> None:
+        store = self.service.store
+        if store.get(job_id) is None:  # deleted while queued
+            return
+
+        def on_start(pid: int) -> None:
+            with self._lock:
+                self._pids[job_id] = pid
+            self.service.started(job_id, {"host": socket.gethostname(), "pid": pid, "backend": self.name})
+
+        try:
+            outcome = self.pool.run(
+                pipeline.run, inp, store.job_dir(job_id), self.service.settings.job_time_limit_s,
+                on_start=on_start, on_progress=lambda stage, fraction: self.service.progress(job_id, stage, fraction),
+            )
+        finally:
+            with self._lock:
+                self._pids.pop(job_id, None)
+        self.service.finished(job_id, outcome)
+
+    def cancel(self, job_id: str) -> None:
+        with self._lock:
+            pid = self._pids.get(job_id)
+        if pid is not None:
+            try:
+                os.kill(pid, 9)
+            except ProcessLookupError:
+                pass
+
+    def stop(self) -> None:
+        self._threads.shutdown(wait=False, cancel_futures=True)
+
+
+class CeleryExecutor:
+    """Jobs go to Celery workers through Redis; a poller thread copies their state into the store."""
+
+    name = "celery"
+
+    def __init__(self, service: JobService):
+        from service.celery_app import make_celery
+
+        self.service = service
+        self.app = make_celery(service.settings)
+        self._pending: set[str] = set()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._poller = threading.Thread(target=self._poll_loop, name="celery-poll", daemon=True)
+
+    def resume(self, job_ids: list[str]) -> None:
+        with self._lock:
+            self._pending.update(job_ids)
+        self._poller.start()
+
+    def submit(self, job_id: str, inp: pipeline.JobInput) -> None:
+        from service.celery_app import TASK_NAME
+
+        self.app.send_task(TASK_NAME, args=[inp.to_payload()], task_id=job_id)
+        with self._lock:
+            self._pending.add(job_id)
+
+    def cancel(self, job_id: str) -> None:
+        self.app.control.revoke(job_id, terminate=True, signal="SIGKILL")
+        with self._lock:
+            self._pending.discard(job_id)
+        self.app.AsyncResult(job_id).forget()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _poll_loop(self) -> None:
+        while not self._stop.wait(self.service.settings.celery_poll_s):
+            with self._lock:
+                pending = sorted(self._pending)
+            for job_id in pending:
+                try:
+                    self._poll(job_id)
+                except Exception as exc:  # Redis hiccup: try again on the next round
+                    self.service.store.update(job_id, error_detail=f"polling Celery failed: {exc}")
+
+    def _poll(self, job_id: str) -> None:
+        from celery import states
+
+        from service.pool import Outcome
+
+        result = self.app.AsyncResult(job_id)
+        state, info = result.state, result.info
+        if state in ("STARTED", "PROGRESS"):
+            info = info if isinstance(info, dict) else {}
+            job = self.service.store.get(job_id)
+            if job is not None and job["status"] == "queued":
+                self.service.started(job_id, info.get("worker") or {"backend": self.name})
+            if info.get("stage"):
+                self.service.progress(job_id, info["stage"], info.get("progress", 0.0))
+            return
+        if state not in states.READY_STATES:
+            return
+        if state == states.SUCCESS and isinstance(info, dict) and info.get("ok"):
+            payload = info["result"]
+            pipeline.PipelineResult.from_payload(payload).write(self.service.store.job_dir(job_id))
+            job = self.service.store.get(job_id)
+            if job is not None and not job.get("started"):
+                self.service.started(job_id, info.get("worker") or {"backend": self.name})
+            outcome = Outcome("ok", summary={k: payload.get(k) for k in ("quality", "report", "timings")})
+        elif state == states.SUCCESS and isinstance(info, dict):
+            outcome = Outcome("error", code=info.get("code", "internal_error"), detail=info.get("detail", ""))
+        else:
+            outcome = _celery_failure(state, info, self.service.settings.job_time_limit_s)
+        self.service.finished(job_id, outcome)
+        with self._lock:
+            self._pending.discard(job_id)
+        result.forget()
+
+
+def _celery_failure(state: str, info, time_limit: float):
+    from service.pool import Outcome
+
+    name = type(info).__name__
+    if name in ("TimeLimitExceeded", "SoftTimeLimitExceeded"):
+        return Outcome("timeout", code="timeout", detail=f"The job exceeded its time limit of {time_limit:g} s.")
+    if name == "WorkerLostError":
+        return Outcome("crashed", code="worker_crashed", detail=f"The Celery worker process died while running the job ({info}).")
+    if state == "REVOKED":
+        return Outcome("error", code="cancelled", detail="The job was cancelled.")
+    return Outcome("error", code="internal_error", detail=f"{name}: {str(info)[:500]}")

@@ -1,0 +1,86 @@
+"""The job API: submit, poll, fetch the field and the quad mesh, delete."""
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Query
+from fastapi.responses import FileResponse, JSONResponse, Response
+
+from service import pipeline
+from service.context import ServiceContext, get_ctx
+from service.errors import ApiError
+from service.export import MEDIA_TYPES, export
+from service.inputs import OutputFormat, QuadOptions, Upload, build_input, params_of
+from service.schemas import ErrorBody, Job, JobCreated, job_from_row, job_links
+
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+
+NOT_FOUND = {404: {"model": ErrorBody, "description": "unknown (or expired) job"}}
+NOT_READY = {409: {"model": ErrorBody, "description": "the job has not succeeded (yet)"}}
+
+
+def _job(ctx: ServiceContext, job_id: str) -> dict:
+    row = ctx.store.get(job_id)
+    if row is None:
+        raise ApiError(404, "job_not_found", f"There is no job '{job_id}' (it may have expired).")
+    return row
+
+
+def _succeeded(ctx: ServiceContext, job_id: str) -> dict:
+    row = _job(ctx, job_id)
+    if row["status"] == "failed":
+        raise ApiError(409, "job_failed", f"The job failed, so it has no result: {row['error_detail']}")
+    if row["status"] != "succeeded":
+        raise ApiError(409, "job_not_finished", f"The job is {row['status']}; poll GET /v1/jobs/{job_id} until it has succeeded.")
+    return row
+
+
+@router.post(
+    "",
+    status_code=202,
+    response_model=JobCreated,
+    summary="Submit a mesh for quadrangulation",
+    responses={code: {"model": ErrorBody} for code in (400, 413, 415, 422, 503)},
+)
+def submit(upload: Upload = Depends(), options: QuadOptions = Depends(), ctx: ServiceContext = Depends(get_ctx)):
+    inp, mesh = build_input(ctx, upload, options, sync=False, quadrangulate=True)
+    job_id = ctx.jobs.submit(inp, params_of(inp, upload, mesh))
+    body = JobCreated(id=job_id, status="queued", links=job_links(job_id))
+    return JSONResponse(body.model_dump(), status_code=202, headers={"Location": body.links.self})
+
+
+@router.get("/{job_id}", response_model=Job, summary="Status, stage, timings, quality report", responses=NOT_FOUND)
+def status(job_id: str, ctx: ServiceContext = Depends(get_ctx)) -> Job:
+    return job_from_row(_job(ctx, job_id))
+
+
+@router.get(
+    "/{job_id}/field",
+    summary="The job's frame field JSON",
+    response_class=FileResponse,
+    responses={200: {"content": {"application/json": {}}}, **NOT_FOUND, **NOT_READY},
+)
+def field(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
+    _succeeded(ctx, job_id)
+    return FileResponse(ctx.store.job_dir(job_id) / "field.json", media_type="application/json")
+
+
+@router.get(
+    "/{job_id}/quadmesh",
+    summary="The job's quad mesh as OBJ or GLB",
+    response_class=Response,
+    responses={200: {"content": {MEDIA_TYPES["obj"]: {}, MEDIA_TYPES["glb"]: {}}}, **NOT_FOUND, **NOT_READY},
+)
+def quadmesh(job_id: str, output_format: OutputFormat = Query("obj", alias="format"), ctx: ServiceContext = Depends(get_ctx)):
+    _succeeded(ctx, job_id)
+    vertices, quads = pipeline.read_quadmesh(ctx.store.job_dir(job_id))
+    return Response(
+        export(vertices, quads, output_format), media_type=MEDIA_TYPES[output_format],
+        headers={"Content-Disposition": f'attachment; filename="{job_id}.{output_format}"'},
+    )
+
+
+@router.delete("/{job_id}", status_code=204, summary="Delete a job and its results (cancels it if unfinished)",
+               responses=NOT_FOUND)
+def delete(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
+    if not ctx.jobs.delete(job_id):
+        raise ApiError(404, "job_not_found", f"There is no job '{job_id}' (it may have expired).")
+    return Response(status_code=204)

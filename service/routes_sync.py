@@ -1,0 +1,88 @@
+"""Synchronous endpoints for small meshes: the quad mesh or the frame field in the response."""
+from __future__ import annotations
+
+import json
+import shutil
+import uuid
+
+from fastapi import APIRouter, Depends, Query
+from fastapi.responses import JSONResponse, Response
+
+from service import pipeline
+from service.context import ServiceContext, get_ctx
+from service.errors import STATUS_BY_CODE, ApiError
+from service.export import MEDIA_TYPES, export
+from service.inputs import FieldOptions, OutputFormat, QuadOptions, Upload, build_input
+from service.schemas import ErrorBody
+
+router = APIRouter(prefix="/v1", tags=["synchronous"])
+
+ERRORS = {code: {"model": ErrorBody} for code in (400, 413, 415, 422, 503, 504)}
+
+
+def _run(ctx: ServiceContext, inp: pipeline.JobInput):
+    """Run one request's pipeline in a pool process; returns (work dir, summary) or raises ApiError."""
+    work = ctx.settings.data_dir / "tmp" / uuid.uuid4().hex
+    outcome = ctx.sync_pool.run(pipeline.run, inp, work, ctx.settings.sync_time_limit_s)
+    if outcome.ok:
+        ctx.metrics.observe_timings(outcome.summary.get("timings"))
+        return work, outcome.summary
+    shutil.rmtree(work, ignore_errors=True)
+    if outcome.status == "timeout":
+        raise ApiError(504, "timeout", outcome.detail + " Submit large meshes to POST /v1/jobs, which allows longer.")
+    if outcome.status == "crashed":
+        raise ApiError(500, "worker_crashed", outcome.detail)
+    status = STATUS_BY_CODE.get(outcome.code, 500 if outcome.code == "internal_error" else 422)
+    raise ApiError(status, outcome.code, outcome.detail)
+
+
+@router.post(
+    "/quadmesh",
+    summary="Quad mesh of a small triangle mesh, synchronously",
+    response_class=Response,
+    responses={200: {"content": {MEDIA_TYPES["obj"]: {}, MEDIA_TYPES["glb"]: {}},
+                     "description": "the quad mesh (OBJ keeps quads; GLB has triangles, a LINES wireframe and the quads in extras)"},
+               **ERRORS},
+)
+def quadmesh(
+    upload: Upload = Depends(),
+    options: QuadOptions = Depends(),
+    output_format: OutputFormat = Query("obj", alias="format", description="obj or glb"),
+    ctx: ServiceContext = Depends(get_ctx),
+) -> Response:
+    inp, _ = build_input(ctx, upload, options, sync=True, quadrangulate=True)
+    work, summary = _run(ctx, inp)
+    try:
+        vertices, quads = pipeline.read_quadmesh(work)
+        body = export(vertices, quads, output_format)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    quality = summary.get("quality") or {}
+    headers = {
+        "Content-Disposition": f'attachment; filename="quadmesh.{output_format}"',
+        "X-Quadfield-Quads": str(quality.get("faces", len(quads))),
+        "X-Quadfield-Irregular-Vertices": str((quality.get("irregular_vertices") or {}).get("total", "")),
+        "X-Quadfield-Hausdorff": str((quality.get("hausdorff") or {}).get("two_sided", "")),
+    }
+    return Response(body, media_type=MEDIA_TYPES[output_format], headers=headers)
+
+
+@router.post(
+    "/fields",
+    summary="Frame field of a small triangle mesh, synchronously",
+    response_class=JSONResponse,
+    responses={200: {"content": {"application/json": {}}, "description": "quadfield.frame_field/1 JSON, one frame per input face"},
+               **ERRORS},
+)
+def fields(
+    upload: Upload = Depends(),
+    options: FieldOptions = Depends(),
+    ctx: ServiceContext = Depends(get_ctx),
+) -> Response:
+    inp, _ = build_input(ctx, upload, options, sync=True, quadrangulate=False)
+    work, _ = _run(ctx, inp)
+    try:
+        body = (work / "field.json").read_bytes()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return Response(body, media_type="application/json")
