@@ -1,0 +1,242 @@
+"""Quad extraction from an integer-grid map (the QEx idea, Ebke, Bommes, Campen, Kobbelt 2013).
+
+Input: a triangle mesh and a per-corner parametrization ``uv[f, c] = (s, t)`` on a cut mesh.
+Across an interior edge the two faces' charts differ by a transition ``x -> R^r x + (a, b)``
+(quarter turns r, integer translation), recovered here from the corner values. Every integer
+point of (s, t) on the surface becomes a quad vertex, every integer iso-line segment between
+two of them a quad edge, and the faces are found by walking the edges around each vertex.
+
+How consistency is kept: each surface point has one owner decided once — a mesh vertex (its
+uv is integer in one coordinate or both), an edge (the point is computed in the edge's
+canonical chart, the first face of the edge; the other face maps its iso-lines into that
+chart with exact integer arithmetic), or a face interior (farther than ``EPS`` from every
+edge). Corner values within ``SNAP_TOL`` of an integer are snapped, and the corners around
+each vertex are rewritten from one corner through the exact transitions, so integer values
+(singularities, the cut) are exact in every chart. Flipped and degenerate triangles carry no
+vertices or edges; iso-lines that run into them end open and are reported.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.mesh import MeshError, edge_topology
+from core.quadrangulate import extract_kernels as K
+
+#: corner coordinates this close to an integer are taken as that integer
+SNAP_TOL = 1e-9
+#: integer points closer than this (uv units) to an edge belong to the edge
+EPS = 1e-10
+#: triangles with |signed uv area| at most this are degenerate
+AREA_TOL = 1e-12
+#: transition residuals above this are reported
+RESIDUAL_TOL = 1e-6
+
+_COS = np.array([1, 0, -1, 0])
+_SIN = np.array([0, 1, 0, -1])
+
+
+@dataclass
+class ExtractResult:
+    """Quad vertices on the input surface, quads oriented like the input, and what happened."""
+
+    vertices: np.ndarray
+    quads: np.ndarray
+    report: dict = field(default_factory=dict)
+
+
+def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> ExtractResult:
+    """Quads of the integer grid of ``uv`` (m,3,2) on the triangle mesh (vertices, faces)."""
+    V, F, UV = _check_input(vertices, faces, uv)
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    topo = edge_topology(F)
+    UV = _snap(UV)
+    edges = _edge_transitions(F, UV, topo)
+    nbr_face, nbr_rot, nbr_t = _neighbour_transitions(len(F), edges)
+    fan_index, fan_size, boundary, start_f, start_c = K.corner_fans(F, nbr_face, nbr_rot, nbr_t, UV, len(V))
+    area = _signed_areas(UV)
+    valid = area > AREA_TOL
+    times["charts"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    nodes = _nodes(V, F, UV, valid, edges, start_f, start_c, boundary)
+    times["grid_vertices"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    pa, pb, ka, kb, piece_problems = K.pieces(
+        F, UV, valid, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot, nbr_t,
+        fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["edge0"],
+        nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
+    )
+    origin, head, twin, nxt, open_traces = K.half_edges(nodes["count"], nodes["grid"], nodes["cyclic"], pa, pb, ka, kb)
+    times["edges"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    max_len = max(64, 4 * int(nodes["grid"].sum()) + 8)
+    cycle_quads, cycles, non_quad, open_walks = K.face_cycles(head, nxt, origin, max_len)
+    used, quads = np.unique(cycle_quads, return_inverse=True)
+    quads = quads.reshape(-1, 4).astype(np.int64)
+    out_vertices = nodes["position"][used]
+    times["faces"] = time.perf_counter() - t0
+
+    closed = int((head >= 0).sum())
+    grid_kind = nodes["grid_kind"]
+    report = {
+        "grid_vertices_in_faces": int((grid_kind == 2).sum()),
+        "grid_vertices_on_edges": int((grid_kind == 1).sum()),
+        "grid_vertices_on_vertices": int((grid_kind == 0).sum()),
+        "grid_vertices_unused": int(nodes["grid"].sum() - len(used)),
+        "crossings": int(nodes["count"] - nodes["grid"].sum()),
+        "pieces": int(len(pa)),
+        "edges_traced": closed // 2,
+        "open_half_edges": int(open_traces),
+        "faces_built": int(cycles),
+        "quads": int(len(quads)),
+        "non_quad_cycles_dropped": int(non_quad),
+        "open_face_walks": int(open_walks),
+        "inconsistent_iso_lines": int(piece_problems),
+        "flipped_triangles": int((area < -AREA_TOL).sum()),
+        "degenerate_triangles": int((np.abs(area) <= AREA_TOL).sum()),
+        "cut_edges": int(edges["cut"].sum()),
+        "rotated_edges": int((edges["r"] != 0).sum()),
+        "transition_max_residual": float(edges["residual"].max(initial=0.0)),
+        "transitions_over_tolerance": int((edges["residual"] > RESIDUAL_TOL).sum()),
+        "nonmanifold_corners": int((fan_index < 0).sum()),
+        "seconds": {k: round(v, 4) for k, v in times.items()},
+    }
+    return ExtractResult(vertices=out_vertices, quads=quads, report=report)
+
+
+def _check_input(vertices, faces, uv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    UV = np.array(uv, dtype=np.float64)  # a copy: it is snapped and rewritten in place
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise MeshError("bad_shape", "Extraction needs vertices (n,3) and triangles (m,3).")
+    if UV.shape != (len(F), 3, 2):
+        raise MeshError("bad_uv", f"The parametrization must have shape ({len(F)}, 3, 2), got {UV.shape}.")
+    if len(F) == 0:
+        raise MeshError("no_faces", "The mesh has no triangles.")
+    if F.min() < 0 or F.max() >= len(V):
+        raise MeshError("bad_index", "A triangle refers to a vertex that does not exist.")
+    if not (np.isfinite(V).all() and np.isfinite(UV).all()):
+        raise MeshError("not_finite", "The vertices or the parametrization contain NaN or infinite values.")
+    return V, F, UV
+
+
+def _snap(UV: np.ndarray) -> np.ndarray:
+    r = np.round(UV)
+    return np.where(np.abs(UV - r) <= SNAP_TOL, r, UV)
+
+
+def _rot(r: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """R^r applied row-wise to (k,2) vectors."""
+    c, s = _COS[r % 4], _SIN[r % 4]
+    return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], axis=1)
+
+
+def _corner_of(F: np.ndarray, f: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.argmax(F[f] == v[:, None], axis=1)
+
+
+def _edge_transitions(F: np.ndarray, UV: np.ndarray, topo: dict) -> dict:
+    """Per edge: canonical face cf (corner cl starts its run of the edge), the other face of
+    (-1 on the boundary, corner ol starts its run), and the transition (r, t) from cf to of."""
+    E = topo["edges"]
+    ef = topo["edge_faces"]
+    ne = len(E)
+    cf = np.where(ef[:, 0] >= 0, ef[:, 0], ef[:, 1])
+    of = np.where(ef[:, 0] >= 0, ef[:, 1], -1)
+    ids = np.arange(ne)
+    cl = np.argmax(topo["face_edges"][cf] == ids[:, None], axis=1)
+    va, vb = F[cf, cl], F[cf, (cl + 1) % 3]
+    r = np.zeros(ne, np.int64)
+    t = np.zeros((ne, 2), np.int64)
+    residual = np.zeros(ne)
+    ol = np.zeros(ne, np.int64)
+    inner = np.nonzero(of >= 0)[0]
+    if len(inner):
+        g = of[inner]
+        ol[inner] = np.argmax(topo["face_edges"][g] == inner[:, None], axis=1)
+        af, bf = UV[cf[inner], cl[inner]], UV[cf[inner], (cl[inner] + 1) % 3]
+        ag, bg = UV[g, _corner_of(F, g, va[inner])], UV[g, _corner_of(F, g, vb[inner])]
+        err = np.stack([np.linalg.norm((bg - ag) - _rot(np.full(len(g), k), bf - af), axis=1) for k in range(4)], 1)
+        rr = np.argmin(err, axis=1)
+        ra, rb = ag - _rot(rr, af), bg - _rot(rr, bf)
+        tt = np.round(0.5 * (ra + rb))
+        r[inner] = rr
+        t[inner] = tt.astype(np.int64)
+        residual[inner] = np.maximum(np.abs(ra - tt).max(1), np.abs(rb - tt).max(1))
+    cut = (of >= 0) & ((r != 0) | (t != 0).any(1))
+    return {"cf": cf, "cl": cl, "of": of, "ol": ol, "r": r, "t": t, "residual": residual, "cut": cut}
+
+
+def _neighbour_transitions(m: int, edges: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per (face, local edge): the face across, and the transition from this chart to its chart."""
+    nbr_face = np.full((m, 3), -1, np.int64)
+    nbr_rot = np.zeros((m, 3), np.int64)
+    nbr_t = np.zeros((m, 3, 2), np.int64)
+    cf, cl, of, ol, r, t = (edges[k] for k in ("cf", "cl", "of", "ol", "r", "t"))
+    inner = of >= 0
+    nbr_face[cf[inner], cl[inner]] = of[inner]
+    nbr_rot[cf[inner], cl[inner]] = r[inner]
+    nbr_t[cf[inner], cl[inner]] = t[inner]
+    r_inv = (4 - r[inner]) % 4
+    nbr_face[of[inner], ol[inner]] = cf[inner]
+    nbr_rot[of[inner], ol[inner]] = r_inv
+    nbr_t[of[inner], ol[inner]] = -_rot(r_inv, t[inner])
+    return nbr_face, nbr_rot, nbr_t
+
+
+def _signed_areas(UV: np.ndarray) -> np.ndarray:
+    a, b = UV[:, 1] - UV[:, 0], UV[:, 2] - UV[:, 0]
+    return 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+
+
+def _nodes(V, F, UV, valid, edges, start_f, start_c, boundary) -> dict:
+    """Vertex, edge and face nodes with global ids: grid flag, 3D position, cyclic flag."""
+    nv = len(V)
+    has = start_f >= 0
+    u = np.zeros((nv, 2))
+    u[has] = UV[start_f[has], start_c[has]]
+    s_int, t_int = has & (u[:, 0] == np.floor(u[:, 0])), has & (u[:, 1] == np.floor(u[:, 1]))
+    vids = np.nonzero(s_int | t_int)[0]
+    vnode = np.full(nv, -1, np.int64)
+    vnode[vids] = np.arange(len(vids))
+
+    en_start, en_s, en_t, en_lam = K.edge_nodes(UV, edges["cf"], edges["cl"], EPS)
+    en_edge = np.repeat(np.arange(len(edges["cf"])), np.diff(en_start))
+    cf, cl = edges["cf"][en_edge], edges["cl"][en_edge]
+    pa, pb = V[F[cf, cl]], V[F[cf, (cl + 1) % 3]]
+    en_pos = pa + en_lam[:, None] * (pb - pa)
+
+    fn_start, fn_pts = K.face_nodes(UV, valid, EPS)
+    fn_face = np.repeat(np.arange(len(F)), np.diff(fn_start))
+    fn_pos = _barycentric_points(V, F, UV, fn_face, fn_pts.astype(np.float64))
+
+    grid = np.concatenate([s_int[vids] & t_int[vids], (en_s != K.SENTINEL) & (en_t != K.SENTINEL), np.ones(len(fn_face), bool)])
+    kind = np.concatenate([np.zeros(len(vids), np.int8), np.ones(len(en_s), np.int8), np.full(len(fn_face), 2, np.int8)])
+    cyclic = np.concatenate([~boundary[vids], edges["of"][en_edge] >= 0, np.ones(len(fn_face), bool)])
+    position = np.concatenate([V[vids], en_pos, fn_pos])
+    return {
+        "vnode": vnode, "en_start": en_start, "en_s": en_s, "en_t": en_t, "edge0": len(vids),
+        "fn_start": fn_start, "fn_pts": fn_pts, "face0": len(vids) + len(en_s),
+        "count": len(grid), "grid": grid, "cyclic": cyclic, "position": position,
+        "grid_kind": kind[grid],
+    }
+
+
+def _barycentric_points(V, F, UV, face, pts) -> np.ndarray:
+    """3D points of uv points ``pts`` inside triangles ``face`` by barycentric interpolation."""
+    if len(face) == 0:
+        return np.zeros((0, 3))
+    u0, u1, u2 = UV[face, 0], UV[face, 1], UV[face, 2]
+    e1, e2, d = u1 - u0, u2 - u0, pts - u0
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    w1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+    w2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+    w0 = 1.0 - w1 - w2
+    return w0[:, None] * V[F[face, 0]] + w1[:, None] * V[F[face, 1]] + w2[:, None] * V[F[face, 2]]

@@ -1,0 +1,561 @@
+"""Numba kernels of the quad extraction (see :mod:`core.quadrangulate.extract`).
+
+Charts: ``uv[f]`` is face f's chart. A transition ``(r, t)`` maps a point x of one chart to
+``R^r x + t`` in the neighbour's chart (R = counter-clockwise quarter turn, t integer).
+Directions are indices 0:+s, 1:+t, 2:-s, 3:-t, so ``R^r`` maps direction d to (d + r) % 4.
+An iso-line is (axis, k): the points whose coordinate ``axis`` equals the integer k.
+
+Nodes of the iso-line graph: mesh vertices with an integer coordinate, points of edge
+interiors where an iso-line meets the edge, integer points inside triangles. Nodes with two
+integer coordinates are grid nodes (quad vertices); the others are crossings that a quad
+edge passes through. Pieces are the iso-line segments between consecutive nodes inside one
+triangle, or along a mesh edge that lies on an iso-line (counted once, by the edge).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: no integer coordinate
+SENTINEL = np.int64(-(2**62))
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def rotate(r, x, y):
+    """R^r (x, y)."""
+    r = r % 4
+    if r == 0:
+        return x, y
+    if r == 1:
+        return -y, x
+    if r == 2:
+        return -x, -y
+    return y, -x
+
+
+@njit(cache=True)
+def corner_fans(faces, nbr_face, nbr_rot, nbr_t, uv, num_vertices):
+    """Order the corners around each vertex counter-clockwise and make corner uv consistent.
+
+    Returns ``fan_index`` (m,3): position of the corner in its vertex's fan; ``fan_size`` and
+    ``boundary`` per vertex; ``start`` (v,2): the first corner (face, corner) of the fan. The
+    uv of every corner is rewritten as the fan's first corner carried by the exact (integer)
+    composition of edge transitions, so the charts of one vertex agree to rounding.
+    """
+    m = faces.shape[0]
+    start_f = np.full(num_vertices, -1, np.int64)
+    start_c = np.full(num_vertices, -1, np.int64)
+    boundary = np.zeros(num_vertices, np.bool_)
+    for f in range(m):
+        for c in range(3):
+            v = faces[f, c]
+            has_prev = nbr_face[f, c] >= 0  # face across the corner's first edge (c -> c+1)
+            if start_f[v] < 0 or (not has_prev and not boundary[v]):
+                start_f[v] = f
+                start_c[v] = c
+                if not has_prev:
+                    boundary[v] = True
+    fan_index = np.full((m, 3), -1, np.int64)
+    fan_size = np.zeros(num_vertices, np.int64)
+    for v in range(num_vertices):
+        f = start_f[v]
+        if f < 0:
+            continue
+        c = start_c[v]
+        u0s = uv[f, c, 0]
+        u0t = uv[f, c, 1]
+        racc = 0
+        tas = 0.0
+        tat = 0.0
+        n = 0
+        while True:
+            fan_index[f, c] = n
+            n += 1
+            xs, xt = rotate(racc, u0s, u0t)
+            uv[f, c, 0] = xs + tas
+            uv[f, c, 1] = xt + tat
+            lo = (c + 2) % 3  # the edge c+2 -> c, shared with the next face counter-clockwise
+            g = nbr_face[f, lo]
+            if g < 0:
+                break
+            cg = -1
+            for k in range(3):
+                if faces[g, k] == faces[f, c]:
+                    cg = k
+            if cg < 0 or fan_index[g, cg] >= 0:
+                break
+            rg = nbr_rot[f, lo]
+            a, b = rotate(rg, tas, tat)
+            tas = a + nbr_t[f, lo, 0]
+            tat = b + nbr_t[f, lo, 1]
+            racc = (racc + rg) % 4
+            f = g
+            c = cg
+            if n > 10000:
+                break
+        fan_size[v] = n
+    return fan_index, fan_size, boundary, start_f, start_c
+
+
+@njit(cache=True)
+def edge_nodes(uv, edge_cf, edge_cl, eps):
+    """Points of each edge interior where an iso-line meets it, in the edge's canonical chart.
+
+    Returns CSR ``start`` (E+1) and per node its integer s and t (SENTINEL where not
+    integer) and its parameter lam from the canonical face's corner cl to cl+1. Grid points
+    (both integer) are found from the axis P of larger extent; the other axis Q only adds the
+    crossings that are not grid points. Nodes on axis P come in order of lam.
+    """
+    ne = edge_cf.shape[0]
+    bound = 0
+    for e in range(ne):
+        f = edge_cf[e]
+        for ax in range(2):
+            x0 = uv[f, edge_cl[e], ax]
+            x1 = uv[f, (edge_cl[e] + 1) % 3, ax]
+            bound += max(0, int(math.ceil(max(x0, x1))) - int(math.floor(min(x0, x1))) - 1)
+    s_int = np.full(bound, SENTINEL, np.int64)
+    t_int = np.full(bound, SENTINEL, np.int64)
+    lam = np.zeros(bound, np.float64)
+    start = np.zeros(ne + 1, np.int64)
+    n = 0
+    for e in range(ne):
+        start[e] = n
+        f = edge_cf[e]
+        ca = edge_cl[e]
+        cb = (ca + 1) % 3
+        a0, a1 = uv[f, ca, 0], uv[f, ca, 1]
+        b0, b1 = uv[f, cb, 0], uv[f, cb, 1]
+        length = math.hypot(b0 - a0, b1 - a1)
+        if length == 0.0:
+            continue
+        P = 0 if abs(b0 - a0) >= abs(b1 - a1) else 1
+        aP, bP = (a0, b0) if P == 0 else (a1, b1)
+        aQ, bQ = (a1, b1) if P == 0 else (a0, b0)
+        k_lo = int(math.floor(min(aP, bP))) + 1
+        k_hi = int(math.ceil(max(aP, bP))) - 1
+        for idx in range(k_hi - k_lo + 1):
+            k = k_lo + idx if bP > aP else k_hi - idx
+            lm = (k - aP) / (bP - aP)
+            q = aQ + lm * (bQ - aQ)
+            jq = np.int64(round(q))
+            grid = abs(q - jq) * abs(bP - aP) / length <= eps
+            if P == 0:
+                s_int[n] = k
+                if grid:
+                    t_int[n] = jq
+            else:
+                t_int[n] = k
+                if grid:
+                    s_int[n] = jq
+            lam[n] = lm
+            n += 1
+        n_primary_end = n
+        j_lo = int(math.floor(min(aQ, bQ))) + 1
+        j_hi = int(math.ceil(max(aQ, bQ))) - 1
+        for j in range(j_lo, j_hi + 1):
+            dup = False
+            for x in range(start[e], n_primary_end):
+                if (t_int[x] if P == 0 else s_int[x]) == j:
+                    dup = True
+            if dup:
+                continue
+            if P == 0:
+                t_int[n] = j
+            else:
+                s_int[n] = j
+            lam[n] = (j - aQ) / (bQ - aQ)
+            n += 1
+    start[ne] = n
+    return start, s_int[:n], t_int[:n], lam[:n]
+
+
+@njit(cache=True)
+def face_nodes(uv, valid, eps):
+    """Integer points strictly inside each valid triangle (farther than eps from its edges).
+
+    Returns CSR ``start`` (m+1) and the points' integer (s, t).
+    """
+    m = uv.shape[0]
+    counts = np.zeros(m, np.int64)
+    for pass_ in range(2):
+        if pass_ == 1:
+            start = np.zeros(m + 1, np.int64)
+            for f in range(m):
+                start[f + 1] = start[f] + counts[f]
+            pts = np.zeros((start[m], 2), np.int64)
+        for f in range(m):
+            if not valid[f]:
+                continue
+            smin = min(uv[f, 0, 0], uv[f, 1, 0], uv[f, 2, 0])
+            smax = max(uv[f, 0, 0], uv[f, 1, 0], uv[f, 2, 0])
+            tmin = min(uv[f, 0, 1], uv[f, 1, 1], uv[f, 2, 1])
+            tmax = max(uv[f, 0, 1], uv[f, 1, 1], uv[f, 2, 1])
+            n = 0
+            for i in range(int(math.ceil(smin)), int(math.floor(smax)) + 1):
+                for j in range(int(math.ceil(tmin)), int(math.floor(tmax)) + 1):
+                    inside = True
+                    for l in range(3):
+                        l1 = (l + 1) % 3
+                        ex = uv[f, l1, 0] - uv[f, l, 0]
+                        ey = uv[f, l1, 1] - uv[f, l, 1]
+                        d = (ex * (j - uv[f, l, 1]) - ey * (i - uv[f, l, 0])) / math.hypot(ex, ey)
+                        if not d > eps:
+                            inside = False
+                            break
+                    if inside:
+                        if pass_ == 1:
+                            pts[start[f] + n, 0] = i
+                            pts[start[f] + n, 1] = j
+                        n += 1
+            counts[f] = n
+    return start, pts
+
+
+@njit(cache=True)
+def _angle_key(sector, direction, sx, sy):
+    """Sortable key of an outgoing direction: sector, then angle from the sector's start."""
+    ang = direction * (math.pi / 2.0) - math.atan2(sy, sx)
+    ang = ang % TWO_PI
+    return sector * 8.0 + ang
+
+
+@njit(cache=True)
+def _find_edge_node(e, f, ax, k, edge_cf, nbr_rot, nbr_t, l, en_start, en_s, en_t, edge_node0):
+    """Global id of the node where iso-line (ax, k) of face f's chart meets edge e, or -1."""
+    if edge_cf[e] != f:
+        r = nbr_rot[f, l]
+        D = (ax + r) % 4
+        ax2 = D % 2
+        sigma = 1 if D < 2 else -1
+        k = sigma * k + nbr_t[f, l, ax2]
+        ax = ax2
+    for x in range(en_start[e], en_start[e + 1]):
+        v = en_s[x] if ax == 0 else en_t[x]
+        if v == k:
+            return edge_node0 + x
+    return -1
+
+
+@njit(cache=True)
+def pieces(faces, uv, valid, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr_rot, nbr_t,
+           fan_index, fan_size, vnode, en_start, en_s, en_t, edge_node0, fn_start, fn_pts,
+           face_node0):
+    """All iso-line pieces: (node_a, node_b, key_a, key_b) plus a count of inconsistencies.
+
+    key_x is the sortable direction of the piece leaving node x (see :func:`_angle_key`).
+    """
+    m = faces.shape[0]
+    ne = edge_cf.shape[0]
+    cap = 64
+    pa = np.empty(cap, np.int64)
+    pb = np.empty(cap, np.int64)
+    ka = np.empty(cap, np.float64)
+    kb = np.empty(cap, np.float64)
+    n = 0
+    problems = 0
+    buf = 3
+    for f in range(m):
+        buf = max(buf, fn_start[f + 1] - fn_start[f] + 3)
+    bnode = np.empty(buf, np.int64)
+    bpos = np.empty(buf, np.float64)
+    bkind = np.empty(buf, np.int64)  # 0: face node, 1: edge node (local edge), 2: vertex (corner)
+    bloc = np.empty(buf, np.int64)
+    for f in range(m):
+        if not valid[f]:
+            continue
+        for ax in range(2):
+            ot = 1 - ax
+            cmin = min(uv[f, 0, ax], uv[f, 1, ax], uv[f, 2, ax])
+            cmax = max(uv[f, 0, ax], uv[f, 1, ax], uv[f, 2, ax])
+            for k in range(int(math.floor(cmin)) + 1, int(math.ceil(cmax))):
+                nb = 0
+                bad = False
+                for l in range(3):
+                    l1 = (l + 1) % 3
+                    ci = uv[f, l, ax]
+                    cj = uv[f, l1, ax]
+                    if ci == k:
+                        node = vnode[faces[f, l]]
+                        if node < 0:
+                            bad = True
+                        bnode[nb] = node
+                        bpos[nb] = uv[f, l, ot]
+                        bkind[nb] = 2
+                        bloc[nb] = l
+                        nb += 1
+                    elif (ci - k) * (cj - k) < 0.0:
+                        lm = (k - ci) / (cj - ci)
+                        e = face_edges[f, l]
+                        node = _find_edge_node(e, f, ax, k, edge_cf, nbr_rot, nbr_t, l, en_start,
+                                               en_s, en_t, edge_node0)
+                        if node < 0:
+                            bad = True
+                        bnode[nb] = node
+                        bpos[nb] = uv[f, l, ot] + lm * (uv[f, l1, ot] - uv[f, l, ot])
+                        bkind[nb] = 1
+                        bloc[nb] = l
+                        nb += 1
+                if nb != 2 or bad:
+                    problems += 1
+                    continue
+                for x in range(fn_start[f], fn_start[f + 1]):
+                    if fn_pts[x, ax] == k:
+                        bnode[nb] = face_node0 + x
+                        bpos[nb] = fn_pts[x, ot]
+                        bkind[nb] = 0
+                        bloc[nb] = 0
+                        nb += 1
+                # insertion sort along the line
+                for i in range(1, nb):
+                    j = i
+                    while j > 0 and bpos[j - 1] > bpos[j]:
+                        bnode[j - 1], bnode[j] = bnode[j], bnode[j - 1]
+                        bpos[j - 1], bpos[j] = bpos[j], bpos[j - 1]
+                        bkind[j - 1], bkind[j] = bkind[j], bkind[j - 1]
+                        bloc[j - 1], bloc[j] = bloc[j], bloc[j - 1]
+                        j -= 1
+                d_up = 1 if ax == 0 else 0  # moving towards larger other-coordinate
+                for i in range(nb - 1):
+                    if n == cap:
+                        cap *= 2
+                        pa = _grow_i(pa, cap)
+                        pb = _grow_i(pb, cap)
+                        ka = _grow_f(ka, cap)
+                        kb = _grow_f(kb, cap)
+                    pa[n] = bnode[i]
+                    pb[n] = bnode[i + 1]
+                    ka[n] = _face_key(f, bkind[i], bloc[i], d_up, uv, edge_cf, face_edges, fan_index)
+                    kb[n] = _face_key(f, bkind[i + 1], bloc[i + 1], (d_up + 2) % 4, uv, edge_cf,
+                                      face_edges, fan_index)
+                    n += 1
+    # pieces along mesh edges that lie on an iso-line
+    for e in range(ne):
+        f = edge_cf[e]
+        g = edge_of[e]
+        if not (valid[f] or (g >= 0 and valid[g])):
+            continue
+        ca = edge_cl[e]
+        cb = (ca + 1) % 3
+        a0, a1 = uv[f, ca, 0], uv[f, ca, 1]
+        b0, b1 = uv[f, cb, 0], uv[f, cb, 1]
+        on_s = a0 == b0 and a0 == math.floor(a0)
+        on_t = a1 == b1 and a1 == math.floor(a1)
+        if not (on_s or on_t):
+            continue
+        if on_s and on_t:
+            problems += 1  # zero-length edge in uv
+            continue
+        va = vnode[faces[f, ca]]
+        vb = vnode[faces[f, cb]]
+        if va < 0 or vb < 0:
+            problems += 1
+            continue
+        key_a = fan_index[f, ca] * 8.0
+        vb_vertex = faces[f, cb]
+        key_b = fan_index[g, edge_ol[e]] * 8.0 if g >= 0 else fan_size[vb_vertex] * 8.0
+        prev = va
+        prev_key = key_a
+        cnt = en_start[e + 1] - en_start[e]
+        for i in range(cnt + 1):
+            if i < cnt:
+                cur = edge_node0 + en_start[e] + i
+                cur_key_back = 8.0  # leaving an edge node towards the edge's start a
+                next_key = 0.0      # leaving it towards the end b
+            else:
+                cur = vb
+                cur_key_back = key_b
+                next_key = 0.0
+            if n == cap:
+                cap *= 2
+                pa = _grow_i(pa, cap)
+                pb = _grow_i(pb, cap)
+                ka = _grow_f(ka, cap)
+                kb = _grow_f(kb, cap)
+            pa[n] = prev
+            pb[n] = cur
+            ka[n] = prev_key
+            kb[n] = cur_key_back
+            n += 1
+            prev = cur
+            prev_key = next_key
+    return pa[:n], pb[:n], ka[:n], kb[:n], problems
+
+
+@njit(cache=True)
+def _face_key(f, kind, loc, direction, uv, edge_cf, face_edges, fan_index):
+    if kind == 0:
+        return float(direction)
+    l1 = (loc + 1) % 3
+    sx = uv[f, l1, 0] - uv[f, loc, 0]
+    sy = uv[f, l1, 1] - uv[f, loc, 1]
+    if kind == 1:
+        sector = 0 if edge_cf[face_edges[f, loc]] == f else 1
+    else:
+        sector = fan_index[f, loc]
+    return _angle_key(sector, direction, sx, sy)
+
+
+@njit(cache=True)
+def _grow_i(a, cap):
+    b = np.empty(cap, np.int64)
+    b[: a.shape[0]] = a
+    return b
+
+
+@njit(cache=True)
+def _grow_f(a, cap):
+    b = np.empty(cap, np.float64)
+    b[: a.shape[0]] = a
+    return b
+
+
+@njit(cache=True)
+def half_edges(num_nodes, grid, cyclic, pa, pb, ka, kb):
+    """Trace quad edges through crossings and link half-edges around grid nodes.
+
+    A half-edge is (grid node, incident piece); it is followed through crossing nodes (which
+    must have exactly two pieces) to the next grid node. Returns per incidence slot: origin,
+    head (-1 when the trace stays open), twin, key and ``nxt`` (the next half-edge of the
+    face on its left, -1 where that face is outside the surface or unknown), plus the number
+    of open traces.
+    """
+    npieces = pa.shape[0]
+    deg = np.zeros(num_nodes + 1, np.int64)
+    for p in range(npieces):
+        deg[pa[p] + 1] += 1
+        deg[pb[p] + 1] += 1
+    start = np.cumsum(deg)
+    fill = start[:-1].copy()
+    inc_piece = np.empty(2 * npieces, np.int64)
+    inc_end = np.empty(2 * npieces, np.int64)
+    for p in range(npieces):
+        inc_piece[fill[pa[p]]] = p
+        inc_end[fill[pa[p]]] = 0
+        fill[pa[p]] += 1
+        inc_piece[fill[pb[p]]] = p
+        inc_end[fill[pb[p]]] = 1
+        fill[pb[p]] += 1
+    ns = 2 * npieces
+    origin = np.full(ns, -1, np.int64)
+    head = np.full(ns, -1, np.int64)
+    twin = np.full(ns, -1, np.int64)
+    key = np.zeros(ns, np.float64)
+    open_traces = 0
+    for x in range(num_nodes):
+        if not grid[x]:
+            continue
+        for s in range(start[x], start[x + 1]):
+            p = inc_piece[s]
+            origin[s] = x
+            if inc_end[s] == 0:
+                key[s] = ka[p]
+                cur = pb[p]
+            else:
+                key[s] = kb[p]
+                cur = pa[p]
+            last = p
+            steps = 0
+            ok = True
+            while not grid[cur]:
+                if start[cur + 1] - start[cur] != 2 or steps > npieces:
+                    ok = False
+                    break
+                q = inc_piece[start[cur]]
+                if q == last:
+                    q = inc_piece[start[cur] + 1]
+                cur = pb[q] if pa[q] == cur else pa[q]
+                last = q
+                steps += 1
+            if not ok:
+                open_traces += 1
+                continue
+            for t in range(start[cur], start[cur + 1]):
+                if inc_piece[t] == last:
+                    twin[s] = t
+                    head[s] = cur
+    # counter-clockwise order of the closed half-edges at each grid node
+    pos = np.full(ns, -1, np.int64)
+    order = np.empty(ns, np.int64)
+    ostart = np.zeros(num_nodes + 1, np.int64)
+    o = 0
+    for x in range(num_nodes):
+        ostart[x] = o
+        if not grid[x]:
+            continue
+        s0 = o
+        for s in range(start[x], start[x + 1]):
+            if head[s] >= 0:
+                order[o] = s
+                o += 1
+        for i in range(s0 + 1, o):
+            j = i
+            while j > s0 and key[order[j - 1]] > key[order[j]]:
+                order[j - 1], order[j] = order[j], order[j - 1]
+                j -= 1
+        for i in range(s0, o):
+            pos[order[i]] = i
+    ostart[num_nodes] = o
+    nxt = np.full(ns, -1, np.int64)
+    for s in range(ns):
+        if head[s] < 0:
+            continue
+        t = twin[s]
+        y = head[s]
+        i = pos[t]
+        if i > ostart[y]:
+            nxt[s] = order[i - 1]
+        elif cyclic[y]:
+            nxt[s] = order[ostart[y + 1] - 1]
+    return origin, head, twin, nxt, open_traces
+
+
+@njit(cache=True)
+def face_cycles(head, nxt, origin, max_len):
+    """Walk next pointers into cycles. Returns the quads (4 distinct vertices, in walking order)
+    and counts: cycles built, non-quad cycles, open walks (reaching a half-edge without next).
+    """
+    ns = head.shape[0]
+    visited = np.zeros(ns, np.bool_)
+    quads = np.empty((ns // 4 + 1, 4), np.int64)
+    nq = 0
+    cycles = 0
+    non_quad = 0
+    open_walks = 0
+    buf = np.empty(max_len + 1, np.int64)
+    for s in range(ns):
+        if head[s] < 0 or visited[s] or nxt[s] < 0:
+            continue
+        h = s
+        length = 0
+        closed = False
+        while True:
+            if visited[h] or nxt[h] < 0 or length >= max_len:
+                break
+            visited[h] = True
+            buf[length] = origin[h]
+            length += 1
+            h = nxt[h]
+            if h == s:
+                closed = True
+                break
+        if not closed:
+            open_walks += 1
+            continue
+        cycles += 1
+        distinct = length == 4
+        if distinct:
+            for i in range(4):
+                for j in range(i + 1, 4):
+                    if buf[i] == buf[j]:
+                        distinct = False
+        if distinct:
+            for i in range(4):
+                quads[nq, i] = buf[i]
+            nq += 1
+        else:
+            non_quad += 1
+    return quads[:nq], cycles, non_quad, open_walks
