@@ -1,0 +1,79 @@
+"""Meshes and bad inputs shared by the service tests."""
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+
+from core.quadmesh import obj_text
+from meshes import torus
+
+
+def obj_bytes(V, F) -> bytes:
+    return obj_text(V, F).encode()
+
+
+def small_torus(n_major: int = 16, n_minor: int = 8) -> bytes:
+    """A 256-triangle torus: quick to quadrangulate."""
+    return obj_bytes(*torus(n_major, n_minor, quads=False))
+
+
+def absurd_glb() -> bytes:
+    """A structurally valid GLB whose accessor claims 10^9 vertices in a 36-byte buffer."""
+    binary = np.zeros((3, 3), np.float32).tobytes()
+    gltf = {
+        "asset": {"version": "2.0"},
+        "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "buffers": [{"byteLength": len(binary)}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": len(binary)}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 1_000_000_000, "type": "VEC3"},
+            {"bufferView": 0, "componentType": 5125, "count": 3_000_000_000, "type": "SCALAR"},
+        ],
+    }
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    total = 12 + 8 + len(text) + 8 + len(binary)
+    return (struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<I4s", len(text), b"JSON") + text
+            + struct.pack("<I4s", len(binary), b"BIN\0") + binary)
+
+
+def gltf_with_uri(uri: str) -> bytes:
+    """A glTF whose buffer points at a server file: must not be read."""
+    return json.dumps({
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "buffers": [{"byteLength": 36, "uri": uri}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"}],
+    }).encode()
+
+
+def nonmanifold_obj() -> bytes:
+    # three triangles sharing the edge 0-1
+    return b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n"
+
+
+#: (name, filename, content, expected status, expected error code)
+BAD_INPUTS = [
+    ("empty", "m.obj", b"", 400, "empty_file"),
+    ("whitespace", "m.obj", b"  \n\n", 400, "empty_file"),
+    ("random_obj", "m.obj", bytes(range(256)) * 8, 400, "unparsable"),
+    ("random_ply", "m.ply", bytes(range(256)) * 8, 400, "unparsable"),
+    ("random_stl", "m.stl", b"\x07" * 2000, 422, "no_faces"),
+    ("random_off", "m.off", bytes(range(255, -1, -1)) * 8, 400, "unparsable"),
+    ("random_glb", "m.glb", bytes(range(256)) * 8, 400, "unparsable"),
+    ("garbage_obj_numbers", "m.obj", b"v 1 2 x\nf 1 2 3\n", 400, "unparsable"),
+    ("nan_vertices", "m.obj", b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", 422, "non_finite"),
+    ("inf_vertices", "m.obj", b"v inf 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", 422, "non_finite"),
+    ("missing_vertex", "m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", 422, "bad_index"),
+    ("non_manifold", "m.obj", nonmanifold_obj(), 422, "non_manifold"),
+    ("zero_faces", "m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", 422, "no_faces"),
+    ("degenerate_only", "m.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", 422, "no_faces"),
+    ("gltf_external_uri", "m.gltf", gltf_with_uri("/etc/passwd"), 400, "unparsable"),
+    ("wrong_extension", "m.xyz", small_torus(), 415, "unsupported_format"),
+    ("no_extension", "mesh", small_torus(), 415, "unsupported_format"),
+    ("absurd_glb", "m.glb", absurd_glb(), 400, "unparsable"),
+]
