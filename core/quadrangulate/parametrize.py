@@ -1,0 +1,135 @@
+"""Stages 1–5 in order: frames -> matchings/singularities -> cut -> seamless integer-grid map.
+
+The result is a per-corner (s,t) on the cut mesh that satisfies the extractor's contract:
+across every interior edge the corner values of g are R^r(values of f) + (a,b) with integer
+(a,b), singular vertices sit on integer points, and boundary chains on integer iso-lines.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.field import FrameField
+from core.mesh import MeshError, TriMesh, edge_topology
+from core.quadrangulate import energy, jacobian, matching
+from core.quadrangulate.cutgraph import build_cut
+from core.quadrangulate.rounding import normal_equations, solve_continuous, solve_rounded
+from core.quadrangulate.seamless import build_system
+
+#: re-solves with flipped triangles stiffened, and the stiffening factor per round
+FLIP_ROUNDS = 2
+FLIP_WEIGHT = 10.0
+
+
+class StageClock:
+    """Per-stage wall-clock timings, and a MeshError('timeout') once a stage overruns."""
+
+    def __init__(self, limit: float | None):
+        self.limit = limit
+        self.timings: dict[str, float] = {}
+        self.stage = "start"
+        self._t0 = time.perf_counter()
+
+    def start(self, stage: str) -> None:
+        self.stage = stage
+        self._t0 = time.perf_counter()
+
+    def stop(self) -> None:
+        self.timings[self.stage] = round(self.timings.get(self.stage, 0.0) + time.perf_counter() - self._t0, 4)
+        self.check()
+
+    def check(self) -> None:
+        if self.limit is not None and time.perf_counter() - self._t0 > self.limit:
+            raise MeshError("timeout", f"Quadrangulation stage '{self.stage}' ran past its time limit of {self.limit:g} s.")
+
+
+@dataclass
+class Parametrization:
+    uv: np.ndarray  # (m,3,2) per corner
+    r_combed: np.ndarray  # (k,) per interior edge of ``edges``
+    edges: np.ndarray  # (k,) interior edge ids (into edge_topology's edges)
+    singular: np.ndarray  # vertex ids
+    index4: np.ndarray  # their index × 4
+    scale: float
+    report: dict = field(default_factory=dict)
+
+
+def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None, clock: StageClock | None = None) -> Parametrization:
+    clock = clock or StageClock(None)
+    V, F = mesh.vertices, mesh.faces
+    if ff.num_faces != len(F):
+        raise MeshError("field_mismatch", f"The frame field has {ff.num_faces} frames but the mesh has {len(F)} faces.")
+    report: dict = {}
+
+    clock.start("jacobian")
+    frames = mesh.frames()
+    topo = edge_topology(F)
+    A, counts = jacobian.frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
+    report.update(counts)
+    ef = topo["edge_faces"]
+    bnd_edges = np.nonzero((ef < 0).any(axis=1))[0]
+    boundary_vertex = np.zeros(len(V), dtype=bool)
+    boundary_vertex[topo["edges"][bnd_edges].ravel()] = True
+    if len(bnd_edges):
+        bface = ef[bnd_edges].max(axis=1)
+        d3 = V[topo["edges"][bnd_edges, 1]] - V[topo["edges"][bnd_edges, 0]]
+        A = jacobian.snap_to_boundary(A, bface, frames.to_local(d3) if False else np.stack([(d3 * frames.x[bface]).sum(1), (d3 * frames.y[bface]).sum(1)], 1))
+    s = jacobian.global_scale(A, frames.area, target_faces, scale)
+    report["scale"] = s
+    report["expected_quads"] = jacobian.expected_quads(A, frames.area) / s**2
+    clock.stop()
+
+    clock.start("matching")
+    m = matching.compute_matchings(V, frames, topo, A)
+    index4, residual = matching.vertex_indices(V, F, topo, A, m, boundary_vertex)
+    report["index_residual"] = residual
+    singular = index4 != 0
+    clock.stop()
+
+    clock.start("cut_graph")
+    cut = build_cut(len(V), len(F), topo["edges"], m, singular, boundary_vertex)
+    report["cut_edges"] = int(cut.is_cut.sum())
+    report["cut_nodes"] = int(len(cut.nodes))
+    jac = jacobian.target_jacobians(A, cut.combing, s)
+    clock.stop()
+
+    clock.start("seamless_system")
+    system = build_system(V, F, topo, m, cut, index4, jac, boundary_vertex)
+    report.update(system.report)
+    P = energy.local_corners(V, F, frames.x, frames.y)
+    grads, area = energy.basis_gradients(P)
+    weight = np.ones(len(F))
+    G, b = energy.gradient_system(grads, area, system.wedge_of_corner, int(system.S.shape[0] // 2), jac, weight)
+    K, rhs = normal_equations((G @ system.S).tocsr(), b)
+    clock.stop()
+
+    clock.start("solve_and_round")
+    z, _, rep = solve_rounded(K, rhs, system.num_continuous, clock.check)
+    report.update(rep)
+    uv = _corner_uv(system, z)
+    flips = energy.signed_uv_areas(uv) <= 0
+    report["flipped_before_stiffening"] = int(flips.sum())
+    for _ in range(FLIP_ROUNDS):
+        if not flips.any():
+            break
+        weight = np.where(flips, weight * FLIP_WEIGHT, weight)
+        G, b = energy.gradient_system(grads, area, system.wedge_of_corner, int(system.S.shape[0] // 2), jac, weight)
+        K, rhs = normal_equations((G @ system.S).tocsr(), b)
+        z2 = solve_continuous(K, rhs, system.num_continuous, z[system.num_continuous :])
+        uv2 = _corner_uv(system, z2)
+        flips2 = energy.signed_uv_areas(uv2) <= 0
+        if flips2.sum() >= flips.sum():
+            break
+        z, uv, flips = z2, uv2, flips2
+        clock.check()
+    report["flipped_triangles"] = int(flips.sum())
+    clock.stop()
+    sing = np.nonzero(singular)[0]
+    return Parametrization(uv=uv, r_combed=cut.r_combed, edges=m.edge, singular=sing, index4=index4[sing], scale=s, report=report)
+
+
+def _corner_uv(system, z: np.ndarray) -> np.ndarray:
+    wedge_uv = (system.S @ z).reshape(-1, 2)
+    return wedge_uv[system.wedge_of_corner]
