@@ -1,0 +1,267 @@
+"""Quad extraction from integer-grid maps built analytically (no parametrization solver needed)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+
+from core.mesh import MeshError
+from core.quadmesh import irregular_vertices, topology_report
+from core.quadrangulate.extract import ExtractResult, _rot, extract_quads
+from meshes import cube, torus
+
+
+# ---------------------------------------------------------------- analytic integer-grid maps
+def rectangle(W: float, H: float, n_inner: int, seed: int, boundary_step: float = 0.25):
+    """Irregular Delaunay triangulation of [0,W]x[0,H] (z = 0), counter-clockwise."""
+    rng = np.random.default_rng(seed)
+    nx, ny = int(round(W / boundary_step)), int(round(H / boundary_step))
+    bx = np.concatenate([np.linspace(0, W, nx + 1)[:-1], np.full(ny, W), np.linspace(W, 0, nx + 1)[:-1], np.zeros(ny)])
+    by = np.concatenate([np.zeros(nx), np.linspace(0, H, ny + 1)[:-1], np.full(nx, H), np.linspace(H, 0, ny + 1)[:-1]])
+    pts = np.concatenate([np.stack([bx, by], 1), rng.uniform([0.03, 0.03], [W - 0.03, H - 0.03], (n_inner, 2))])
+    tri = Delaunay(pts).simplices.astype(np.int64)
+    _orient_ccw(pts, tri)
+    return np.c_[pts, np.zeros(len(pts))], tri
+
+
+def _orient_ccw(pts2d: np.ndarray, tri: np.ndarray) -> None:
+    a = pts2d[tri]
+    cr = (a[:, 1, 0] - a[:, 0, 0]) * (a[:, 2, 1] - a[:, 0, 1]) - (a[:, 1, 1] - a[:, 0, 1]) * (a[:, 2, 0] - a[:, 0, 0])
+    tri[cr < 0] = tri[cr < 0][:, ::-1]
+
+
+def torus_uv(n_major: int, n_minor: int, periods: tuple[int, int]):
+    """tests.meshes torus with uv = (A·φ/2π, B·θ/2π) per corner, cut along the seams."""
+    V, F = torus(n_major, n_minor)
+    ij = np.stack([np.arange(len(V)) // n_minor, np.arange(len(V)) % n_minor], 1)
+    c = ij[F].astype(float)
+    for ax, n in ((0, n_major), (1, n_minor)):
+        low = c[:, :, ax].min(1, keepdims=True)
+        c[:, :, ax] = np.where(c[:, :, ax] - low > n / 2, c[:, :, ax] - n, c[:, :, ax])
+    return V, F, c * np.array([periods[0] / n_major, periods[1] / n_minor])
+
+
+def cube_uv(n: int, N: int):
+    """tests.meshes cube (n×n quads a side, triangulated); each side its own [0,N]² chart."""
+    V, F = cube(n, quads=False)
+    P = V[F]
+    nrm = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    axis = np.abs(nrm).argmax(1)
+    uv = np.zeros((len(F), 3, 2))
+    for f in range(len(F)):
+        a1, a2 = [k for k in range(3) if k != axis[f]]
+        s, t = (P[f, :, a1] + 0.5) * N, (P[f, :, a2] + 0.5) * N
+        if (s[1] - s[0]) * (t[2] - t[0]) - (t[1] - t[0]) * (s[2] - s[0]) < 0:
+            s, t = t, s
+        uv[f, :, 0], uv[f, :, 1] = s, t
+    return V, F, uv
+
+
+def star_uv(sectors: int, n: int, N: int):
+    """A disc of ``sectors`` squares [0,N]² around one vertex: a cone point of valence ``sectors``.
+
+    Sector k lies in the plane spanned by e_k, e_{k+1} (e_k at angle 2πk/sectors); its edge
+    t = 0 is glued to sector k-1's edge s = 0, a quarter-turn transition.
+    """
+    g = np.linspace(0, 1, n + 1)
+    s, t = np.meshgrid(g, g, indexing="ij")
+    idx = lambda a, b: a * (n + 1) + b
+    a, b = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    quads = np.stack([idx(a, b), idx(a + 1, b), idx(a + 1, b + 1), idx(a, b + 1)], -1).reshape(-1, 4)
+    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    ang = 2 * np.pi * np.arange(sectors + 1) / sectors
+    e = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], 1)
+    pts, faces, uv = [], [], []
+    for k in range(sectors):
+        P = s.reshape(-1, 1) * e[k] + t.reshape(-1, 1) * e[k + 1]
+        faces.append(tris + len(pts) * (n + 1) ** 2)
+        pts.append(P)
+        uv.append(np.stack([s.ravel(), t.ravel()], 1)[tris] * N)
+    V = np.concatenate(pts)
+    F = np.concatenate(faces)
+    key = np.round(V * 1e6).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return V[first], inverse.reshape(-1)[F], np.concatenate(uv)
+
+
+def scramble(uv: np.ndarray, seed: int) -> np.ndarray:
+    """Give every triangle its own chart: a random quarter turn plus integer translation."""
+    rng = np.random.default_rng(seed)
+    r, t = rng.integers(0, 4, len(uv)), rng.integers(-40, 40, (len(uv), 2))
+    return np.stack([_rot(r, uv[:, c]) + t for c in range(3)], 1)
+
+
+def check_valid(res: ExtractResult, closed: bool) -> dict:
+    n = len(res.vertices)
+    topo = topology_report(res.quads, n)
+    assert res.quads.shape[1] == 4 and res.quads.dtype == np.int64
+    assert topo["manifold_edges"] and topo["consistently_oriented"]
+    assert topo["closed"] == closed
+    assert len(np.unique(res.quads)) == n  # no unused vertices
+    assert all(len(set(q)) == 4 for q in res.quads.tolist())
+    return topo
+
+
+def on_surface(res: ExtractResult, V: np.ndarray, F: np.ndarray) -> bool:
+    import igl
+
+    d2, _, _ = igl.point_mesh_squared_distance(res.vertices, V, F)
+    return bool(np.sqrt(d2).max() < 1e-9)
+
+
+def normals_agree(res: ExtractResult, V: np.ndarray, F: np.ndarray) -> bool:
+    """Every quad's normal points like the nearest input triangle's normal."""
+    import igl
+
+    X, Q = res.vertices, res.quads
+    qn = np.cross(X[Q[:, 2]] - X[Q[:, 0]], X[Q[:, 3]] - X[Q[:, 1]])
+    tn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    _, near, _ = igl.point_mesh_squared_distance(X[Q].mean(1), V, F)
+    return bool(((qn * tn[near]).sum(1) > 0).all())
+
+
+# ---------------------------------------------------------------- tests
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rectangle_affine_map_gives_exact_grid(seed):
+    W, H = 4.0, 6.0
+    V, F = rectangle(W, H, 250, seed)
+    scale, shift = np.array([2.5, 1.5]), np.array([3.0, -2.0])  # s in [3,13], t in [-2,7]
+    res = extract_quads(V, F, V[F][:, :, :2] * scale + shift)
+    topo = check_valid(res, closed=False)
+    assert len(res.quads) == 10 * 9 and len(res.vertices) == 11 * 10
+    assert topo["euler_characteristic"] == 1 and topo["boundary_edges"] == 2 * (10 + 9)
+    uv = res.vertices[:, :2] * scale + shift
+    assert np.abs(uv - np.round(uv)).max() < 1e-9 and np.abs(res.vertices[:, 2]).max() == 0
+    assert len(np.unique(np.round(uv), axis=0)) == len(uv)  # each integer point once
+    assert normals_agree(res, V, F)
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
+    rep = res.report
+    assert rep["grid_vertices_in_faces"] + rep["grid_vertices_on_edges"] + rep["grid_vertices_on_vertices"] == 110
+    assert rep["open_half_edges"] == rep["non_quad_cycles_dropped"] == rep["flipped_triangles"] == 0
+
+
+@pytest.mark.parametrize("periods", [(12, 6), (17, 9), (48, 24), (96, 48)])
+def test_torus_with_cut_is_closed_and_regular(periods):
+    V, F, uv = torus_uv(48, 24, periods)
+    res = extract_quads(V, F, uv)
+    topo = check_valid(res, closed=True)
+    assert len(res.quads) == periods[0] * periods[1]
+    assert topo["euler_characteristic"] == 0
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
+    assert res.report["cut_edges"] > 0 and res.report["transitions_over_tolerance"] == 0
+    assert normals_agree(res, V, F)
+    assert on_surface(res, V, F)
+
+
+def test_grid_points_on_mesh_vertices_and_edges_are_found_once():
+    # periods equal to the resolution: every mesh vertex is an integer point
+    V, F, uv = torus_uv(48, 24, (48, 24))
+    rep = extract_quads(V, F, uv).report
+    assert rep["grid_vertices_on_vertices"] == len(V)
+    assert rep["grid_vertices_on_edges"] == rep["grid_vertices_in_faces"] == 0
+    # twice the resolution: extra grid points on edge midpoints (and on the diagonals)
+    res = extract_quads(V, F, uv * 2)
+    rep = res.report
+    assert rep["grid_vertices_on_vertices"] == len(V)
+    assert rep["grid_vertices_on_edges"] == 3 * len(V) and rep["grid_vertices_in_faces"] == 0
+    assert len(res.vertices) == 4 * len(V) and len(res.quads) == 4 * 48 * 24
+    dist = np.linalg.norm(res.vertices[:, None] - res.vertices[None], axis=2)
+    assert dist[np.triu_indices(len(dist), 1)].min() > 1e-3  # no duplicated points
+
+
+@pytest.mark.parametrize("n,N", [(4, 4), (4, 3), (4, 8), (6, 5), (3, 7)])
+def test_cube_charts_with_rotation_transitions(n, N):
+    V, F, uv = cube_uv(n, N)
+    res = extract_quads(V, F, uv)
+    topo = check_valid(res, closed=True)
+    assert len(res.quads) == 6 * N * N and topo["euler_characteristic"] == 2
+    irr = irregular_vertices(res.quads, len(res.vertices))
+    assert set(irr) == {3} and len(irr[3]) == 8
+    assert np.allclose(np.abs(res.vertices[irr[3]]), 0.5)  # at the cube's corners
+    assert on_surface(res, V, F)
+    assert res.report["rotated_edges"] > 0 and res.report["transitions_over_tolerance"] == 0
+    assert normals_agree(res, V, F)
+
+
+@pytest.mark.parametrize("sectors", [3, 4, 5, 6])
+def test_cone_point_valence(sectors):
+    V, F, uv = star_uv(sectors, 5, 3)
+    res = extract_quads(V, F, uv)
+    check_valid(res, closed=False)
+    assert len(res.quads) == sectors * 9
+    irr = irregular_vertices(res.quads, len(res.vertices))
+    if sectors == 4:
+        assert irr == {}
+    else:
+        assert set(irr) == {sectors} and np.allclose(res.vertices[irr[sectors][0]], 0)
+    assert normals_agree(res, V, F)
+
+
+@pytest.mark.parametrize("make", [lambda: torus_uv(48, 24, (17, 9)), lambda: cube_uv(4, 3), lambda: star_uv(5, 5, 3)])
+def test_result_does_not_depend_on_the_per_face_charts(make):
+    V, F, uv = make()
+    ref = extract_quads(V, F, uv)
+    res = extract_quads(V, F, scramble(uv, 7))
+    assert len(res.quads) == len(ref.quads) and res.report["cut_edges"] > ref.report["cut_edges"]
+    a = np.unique(np.round(ref.vertices, 9), axis=0)
+    b = np.unique(np.round(res.vertices, 9), axis=0)
+    assert np.allclose(a, b, atol=1e-8)
+    assert topology_report(res.quads, len(res.vertices)) == topology_report(ref.quads, len(ref.vertices))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_flipped_triangles_are_counted_not_fatal(seed):
+    V, F = rectangle(8.0, 6.0, 300, seed)
+    uv2 = V[:, :2].copy()
+    rng = np.random.default_rng(seed + 10)
+    inner = np.nonzero((uv2 > 0.5).all(1) & (uv2 < [7.5, 5.5]).all(1))[0]
+    uv2[rng.choice(inner, 3, replace=False)] += rng.normal(0, 0.6, (3, 2))
+    t0 = time.perf_counter()
+    res = extract_quads(V, F, uv2[F])
+    assert time.perf_counter() - t0 < 30
+    rep = res.report
+    a, b = uv2[F[:, 1]] - uv2[F[:, 0]], uv2[F[:, 2]] - uv2[F[:, 0]]
+    assert rep["flipped_triangles"] == int((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] < 0).sum()) > 0
+    check_valid(res, closed=False)
+    assert 0 < len(res.quads) <= 48
+    assert rep["quads"] == len(res.quads)
+
+
+def test_degenerate_and_collapsed_uv_do_not_crash():
+    V, F = rectangle(3.0, 3.0, 60, 3)
+    uv = V[F][:, :, :2].copy()
+    uv[:5] = uv[:5, :1]  # five triangles collapsed onto a corner
+    res = extract_quads(V, F, uv)
+    assert res.report["degenerate_triangles"] >= 5
+    check_valid(res, closed=False)
+    everything_flat = extract_quads(V, F, np.zeros_like(uv))
+    assert len(everything_flat.quads) == 0 and everything_flat.report["degenerate_triangles"] == len(F)
+
+
+def test_transition_residual_is_reported():
+    V, F, uv = torus_uv(24, 12, (6, 3))
+    uv = uv + np.random.default_rng(0).normal(0, 1e-4, uv.shape)
+    rep = extract_quads(V, F, uv).report
+    assert rep["transitions_over_tolerance"] > 0 and rep["transition_max_residual"] > 1e-6
+
+
+def test_bad_input_raises_mesh_error():
+    V, F, uv = torus_uv(8, 6, (2, 2))
+    with pytest.raises(MeshError):
+        extract_quads(V, F, uv[:-1])
+    bad = uv.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(MeshError):
+        extract_quads(V, F, bad)
+
+
+def test_speed_on_a_40k_triangle_torus():
+    V, F, uv = torus_uv(200, 100, (120, 60))
+    extract_quads(*torus_uv(8, 6, (3, 2)))  # compiled kernels are loaded outside the timing
+    t0 = time.perf_counter()
+    res = extract_quads(V, F, scramble(uv, 3))
+    elapsed = time.perf_counter() - t0
+    assert len(F) == 40000 and len(res.quads) == 7200
+    assert elapsed < 5.0, elapsed
