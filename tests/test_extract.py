@@ -167,8 +167,9 @@ def test_grid_points_on_mesh_vertices_and_edges_are_found_once():
     assert rep["grid_vertices_on_vertices"] == len(V)
     assert rep["grid_vertices_on_edges"] == 3 * len(V) and rep["grid_vertices_in_faces"] == 0
     assert len(res.vertices) == 4 * len(V) and len(res.quads) == 4 * 48 * 24
-    dist = np.linalg.norm(res.vertices[:, None] - res.vertices[None], axis=2)
-    assert dist[np.triu_indices(len(dist), 1)].min() > 1e-3  # no duplicated points
+    from scipy.spatial import cKDTree
+
+    assert not cKDTree(res.vertices).query_pairs(1e-3)  # no duplicated points
 
 
 @pytest.mark.parametrize("n,N", [(4, 4), (4, 3), (4, 8), (6, 5), (3, 7)])
