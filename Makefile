@@ -3,7 +3,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test clean
+.PHONY: install run test clean viewer
+
+# the web viewer (viewer/ -> service/static/), built whenever npm exists; without it the API still runs
+NPM := $(shell command -v npm 2>/dev/null)
+VIEWER_BUILT := service/static/index.html
+VIEWER_IF_NPM := $(if $(NPM),$(VIEWER_BUILT))
 
 $(STAMP): pyproject.toml constraints.txt
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -13,11 +18,19 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
-run: $(STAMP)
+viewer/node_modules/.package-lock.json: viewer/package.json viewer/package-lock.json
+	cd viewer && npm ci --no-audit --no-fund
+
+$(VIEWER_BUILT): viewer/node_modules/.package-lock.json viewer/vite.config.js viewer/index.html $(wildcard viewer/src/*)
+	cd viewer && npm run build
+
+viewer: $(VIEWER_BUILT)
+
+run: $(STAMP) $(VIEWER_IF_NPM)
 	$(BIN)/quadfield serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP)
+test: $(STAMP) $(VIEWER_IF_NPM)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info viewer/node_modules service/static

@@ -7,7 +7,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
 
-from service import errors, routes_jobs, routes_meta, routes_sync
+from service import errors, routes_jobs, routes_meta, routes_sync, routes_viewer
 from service.context import ServiceContext
 from service.jobs import JobService
 from service.metrics import Metrics
@@ -43,6 +43,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(routes_meta.router)
     app.include_router(routes_sync.router)
     app.include_router(routes_jobs.router)
+    app.include_router(routes_viewer.router)
     return app
 
 

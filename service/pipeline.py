@@ -96,6 +96,19 @@ def read_quadmesh(directory: Path) -> tuple[np.ndarray, np.ndarray]:
         return data["vertices"], data["quads"]
 
 
+def save_input_mesh(directory: Path, mesh) -> None:
+    """Keep the validated input triangles, so a client can draw the field on exactly the faces it belongs to."""
+    directory.mkdir(parents=True, exist_ok=True)
+    np.savez(directory / "input.npz", vertices=mesh.vertices, faces=mesh.faces)
+
+
+def read_input_mesh(directory: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    if not (directory / "input.npz").is_file():
+        return None
+    with np.load(directory / "input.npz") as data:
+        return data["vertices"], data["faces"]
+
+
 def compute_frame_field(mesh, inp: JobInput):
     """The uploaded field when there is one, else the named method's field."""
     from core.field import FrameField

@@ -43,6 +43,7 @@ def _succeeded(ctx: ServiceContext, job_id: str) -> dict:
 def submit(upload: Upload = Depends(), options: QuadOptions = Depends(), ctx: ServiceContext = Depends(get_ctx)):
     inp, mesh = build_input(ctx, upload, options, sync=False, quadrangulate=True)
     job_id = ctx.jobs.submit(inp, params_of(inp, upload, mesh))
+    pipeline.save_input_mesh(ctx.store.job_dir(job_id), mesh)  # for GET /v1/jobs/{id}/input (the viewer)
     body = JobCreated(id=job_id, status="queued", links=job_links(job_id))
     return JSONResponse(body.model_dump(), status_code=202, headers={"Location": body.links.self})
 
@@ -76,6 +77,22 @@ def quadmesh(job_id: str, output_format: OutputFormat = Query("obj", alias="form
         export(vertices, quads, output_format), media_type=MEDIA_TYPES[output_format],
         headers={"Content-Disposition": f'attachment; filename="{job_id}.{output_format}"'},
     )
+
+
+@router.get(
+    "/{job_id}/input",
+    summary="The validated input triangle mesh (OBJ) whose faces the field's frames follow, in order",
+    response_class=Response,
+    responses={200: {"content": {MEDIA_TYPES["obj"]: {}}}, **NOT_FOUND},
+)
+def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
+    _job(ctx, job_id)
+    mesh = pipeline.read_input_mesh(ctx.store.job_dir(job_id))
+    if mesh is None:
+        raise ApiError(404, "input_not_found", f"The input mesh of job '{job_id}' is no longer stored.")
+    vertices, faces = mesh
+    return Response(export(vertices, faces, "obj"), media_type=MEDIA_TYPES["obj"],
+                    headers={"Content-Disposition": f'attachment; filename="{job_id}.input.obj"'})
 
 
 @router.delete("/{job_id}", status_code=204, summary="Delete a job and its results (cancels it if unfinished)",
