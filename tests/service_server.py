@@ -12,6 +12,8 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
+#: the console script installed with the package (``python -m core.cli`` would import core.cli twice)
+QUADFIELD = [str(Path(sys.executable).with_name("quadfield"))]
 
 
 def free_port() -> int:
@@ -41,7 +43,7 @@ def wait_until(check, timeout: float, what: str, proc: subprocess.Popen | None =
         try:
             if check():
                 return
-        except (httpx.HTTPError, OSError):
+        except Exception:  # not up yet (connection refused, partial start)
             pass
         time.sleep(0.1)
     raise AssertionError(f"{what} not ready within {timeout} s: {log.read_text()[-3000:] if log else ''}")
@@ -65,7 +67,7 @@ def live_server(data_dir: Path, **env: str):
     log = data_dir / "server.log"
     with open(log, "wb") as out:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "core.cli", "serve", "--host", "127.0.0.1", "--port", str(port)],
+            [*QUADFIELD, "serve", "--host", "127.0.0.1", "--port", str(port)],
             cwd=REPO, env=service_env(data_dir, **env), stdout=out, stderr=subprocess.STDOUT,
         )
     url = f"http://127.0.0.1:{port}"
