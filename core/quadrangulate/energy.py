@@ -24,19 +24,25 @@ def basis_gradients(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return grads, 0.5 * double_area
 
 
-def gradient_system(grads: np.ndarray, area: np.ndarray, wedge_of_corner: np.ndarray, num_wedges: int, jac: np.ndarray, weight: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-    """Rows (s_x, s_y, t_x, t_y) per face times sqrt(w·area); columns (s, t) per wedge."""
-    m = len(area)
-    sq = np.sqrt(np.maximum(area * weight, 0.0))
-    rows, cols, vals = [], [], []
-    for comp in (0, 1):  # s, t
-        for axis in (0, 1):  # x, y
-            rows.append(np.repeat(4 * np.arange(m) + 2 * comp + axis, 3))
-            cols.append((2 * wedge_of_corner + comp).ravel())
-            vals.append((grads[:, :, axis] * sq[:, None]).ravel())
-    G = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(4 * m, 2 * num_wedges)).tocsr()
-    b = (jac.reshape(m, 4) * sq[:, None]).ravel()
-    return G, b
+def wedge_normal_equations(grads: np.ndarray, area: np.ndarray, wedge_of_corner: np.ndarray, num_wedges: int, jac: np.ndarray, weight: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Normal equations (M, r) of the energy on interleaved per-wedge (s, t): E = zᵀMz − 2rᵀz + c.
+
+    M is the weighted P1 stiffness matrix, the same for s and t (so it is assembled once per
+    corner pair and repeated for both coordinates); r_w = Σ_f w_f area_f (∇B_w · J_f rows).
+    """
+    wa = area * weight
+    k = np.einsum("fia,fja->fij", grads, grads) * wa[:, None, None]  # (m,3,3)
+    wi = np.repeat(wedge_of_corner, 3, axis=1).ravel()
+    wj = np.tile(wedge_of_corner, (1, 3)).ravel()
+    vals = k.ravel()
+    rows = np.concatenate([2 * wi, 2 * wi + 1])
+    cols = np.concatenate([2 * wj, 2 * wj + 1])
+    n = 2 * num_wedges
+    M = sp.coo_matrix((np.concatenate([vals, vals]), (rows, cols)), shape=(n, n)).tocsr()
+    proj = np.einsum("fia,fca->fic", grads, jac) * wa[:, None, None]  # (m,3 corners,2 coords)
+    r = np.zeros(n)
+    np.add.at(r, (2 * wedge_of_corner[:, :, None] + np.arange(2)).ravel(), proj.ravel())
+    return M, r
 
 
 def signed_uv_areas(uv: np.ndarray) -> np.ndarray:

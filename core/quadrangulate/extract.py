@@ -13,7 +13,8 @@ chart with exact integer arithmetic), or a face interior (farther than ``EPS`` f
 edge). Corner values within ``SNAP_TOL`` of an integer are snapped, and the corners around
 each vertex are rewritten from one corner through the exact transitions, so integer values
 (singularities, the cut) are exact in every chart. Flipped and degenerate triangles carry no
-vertices or edges; iso-lines that run into them end open and are reported.
+vertices; iso-lines run through them, so a fold-over that holds no integer point costs
+nothing, and what cannot be closed into quads is reported.
 """
 from __future__ import annotations
 
@@ -67,7 +68,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
 
     t0 = time.perf_counter()
     pa, pb, ka, kb, piece_problems = K.pieces(
-        F, UV, valid, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot, nbr_t,
+        F, UV, area < -AREA_TOL, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot, nbr_t,
         fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["edge0"],
         nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
     )

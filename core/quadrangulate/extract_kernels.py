@@ -216,9 +216,11 @@ def face_nodes(uv, valid, eps):
 
 
 @njit(cache=True)
-def _angle_key(sector, direction, sx, sy):
+def _angle_key(sector, direction, sx, sy, clockwise):
     """Sortable key of an outgoing direction: sector, then angle from the sector's start."""
     ang = direction * (math.pi / 2.0) - math.atan2(sy, sx)
+    if clockwise:
+        ang = -ang
     ang = ang % TWO_PI
     return sector * 8.0 + ang
 
@@ -241,12 +243,15 @@ def _find_edge_node(e, f, ax, k, edge_cf, nbr_rot, nbr_t, l, en_start, en_s, en_
 
 
 @njit(cache=True)
-def pieces(faces, uv, valid, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr_rot, nbr_t,
+def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr_rot, nbr_t,
            fan_index, fan_size, vnode, en_start, en_s, en_t, edge_node0, fn_start, fn_pts,
            face_node0):
     """All iso-line pieces: (node_a, node_b, key_a, key_b) plus a count of inconsistencies.
 
     key_x is the sortable direction of the piece leaving node x (see :func:`_angle_key`).
+    Iso-lines run through flipped and degenerate triangles too (so a fold-over without grid
+    points inside does not cut the quad edges that pass it); in a flipped triangle angles are
+    measured clockwise, which is counter-clockwise on the surface.
     """
     m = faces.shape[0]
     ne = edge_cf.shape[0]
@@ -265,8 +270,6 @@ def pieces(faces, uv, valid, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr
     bkind = np.empty(buf, np.int64)  # 0: face node, 1: edge node (local edge), 2: vertex (corner)
     bloc = np.empty(buf, np.int64)
     for f in range(m):
-        if not valid[f]:
-            continue
         for ax in range(2):
             ot = 1 - ax
             cmin = min(uv[f, 0, ax], uv[f, 1, ax], uv[f, 2, ax])
@@ -328,16 +331,14 @@ def pieces(faces, uv, valid, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr
                         kb = _grow_f(kb, cap)
                     pa[n] = bnode[i]
                     pb[n] = bnode[i + 1]
-                    ka[n] = _face_key(f, bkind[i], bloc[i], d_up, uv, edge_cf, face_edges, fan_index)
-                    kb[n] = _face_key(f, bkind[i + 1], bloc[i + 1], (d_up + 2) % 4, uv, edge_cf,
-                                      face_edges, fan_index)
+                    ka[n] = _face_key(f, bkind[i], bloc[i], d_up, uv, flipped, edge_cf, face_edges, fan_index)
+                    kb[n] = _face_key(f, bkind[i + 1], bloc[i + 1], (d_up + 2) % 4, uv, flipped,
+                                      edge_cf, face_edges, fan_index)
                     n += 1
     # pieces along mesh edges that lie on an iso-line
     for e in range(ne):
         f = edge_cf[e]
         g = edge_of[e]
-        if not (valid[f] or (g >= 0 and valid[g])):
-            continue
         ca = edge_cl[e]
         cb = (ca + 1) % 3
         a0, a1 = uv[f, ca, 0], uv[f, ca, 1]
@@ -386,7 +387,7 @@ def pieces(faces, uv, valid, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr
 
 
 @njit(cache=True)
-def _face_key(f, kind, loc, direction, uv, edge_cf, face_edges, fan_index):
+def _face_key(f, kind, loc, direction, uv, flipped, edge_cf, face_edges, fan_index):
     if kind == 0:
         return float(direction)
     l1 = (loc + 1) % 3
@@ -396,7 +397,7 @@ def _face_key(f, kind, loc, direction, uv, edge_cf, face_edges, fan_index):
         sector = 0 if edge_cf[face_edges[f, loc]] == f else 1
     else:
         sector = fan_index[f, loc]
-    return _angle_key(sector, direction, sx, sy)
+    return _angle_key(sector, direction, sx, sy, flipped[f])
 
 
 @njit(cache=True)

@@ -15,12 +15,14 @@ from core.field import FrameField
 from core.mesh import MeshError, TriMesh, edge_topology
 from core.quadrangulate import energy, jacobian, matching
 from core.quadrangulate.cutgraph import build_cut
-from core.quadrangulate.rounding import normal_equations, solve_continuous, solve_rounded
+from core.quadrangulate.rounding import reduce_system, solve_continuous, solve_rounded
 from core.quadrangulate.seamless import build_system
 
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
 FLIP_ROUNDS = 2
 FLIP_WEIGHT = 10.0
+#: stiffening runs only while more than this share of the triangles is flipped
+FLIP_SHARE = 0.002
 
 
 class StageClock:
@@ -75,7 +77,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     if len(bnd_edges):
         bface = ef[bnd_edges].max(axis=1)
         d3 = V[topo["edges"][bnd_edges, 1]] - V[topo["edges"][bnd_edges, 0]]
-        A = jacobian.snap_to_boundary(A, bface, frames.to_local(d3) if False else np.stack([(d3 * frames.x[bface]).sum(1), (d3 * frames.y[bface]).sum(1)], 1))
+        A = jacobian.snap_to_boundary(A, bface, np.stack([(d3 * frames.x[bface]).sum(1), (d3 * frames.y[bface]).sum(1)], 1))
     s = jacobian.global_scale(A, frames.area, target_faces, scale)
     report["scale"] = s
     report["expected_quads"] = jacobian.expected_quads(A, frames.area) / s**2
@@ -101,8 +103,8 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     P = energy.local_corners(V, F, frames.x, frames.y)
     grads, area = energy.basis_gradients(P)
     weight = np.ones(len(F))
-    G, b = energy.gradient_system(grads, area, system.wedge_of_corner, int(system.S.shape[0] // 2), jac, weight)
-    K, rhs = normal_equations((G @ system.S).tocsr(), b)
+    n_wedges = int(system.S.shape[0] // 2)
+    K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, jac, weight))
     clock.stop()
 
     clock.start("solve_and_round")
@@ -112,11 +114,10 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     flips = energy.signed_uv_areas(uv) <= 0
     report["flipped_before_stiffening"] = int(flips.sum())
     for _ in range(FLIP_ROUNDS):
-        if not flips.any():
+        if flips.sum() <= FLIP_SHARE * len(F):
             break
         weight = np.where(flips, weight * FLIP_WEIGHT, weight)
-        G, b = energy.gradient_system(grads, area, system.wedge_of_corner, int(system.S.shape[0] // 2), jac, weight)
-        K, rhs = normal_equations((G @ system.S).tocsr(), b)
+        K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, jac, weight))
         z2 = solve_continuous(K, rhs, system.num_continuous, z[system.num_continuous :])
         uv2 = _corner_uv(system, z2)
         flips2 = energy.signed_uv_areas(uv2) <= 0

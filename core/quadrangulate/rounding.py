@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from cholespy import CholeskySolverD, MatrixType
 
 #: share of the still-free integer unknowns rounded per round
 BATCH_FRACTION = 0.125
@@ -18,25 +18,29 @@ BLOCK = 128
 
 
 class Factor:
-    """A sparse SPD factorisation with a tiny diagonal shift (so gauge freedoms stay solvable)."""
+    """Sparse Cholesky (CHOLMOD via cholespy) with a tiny diagonal shift so gauge freedoms stay solvable."""
 
     def __init__(self, K: sp.spmatrix):
-        K = sp.csc_matrix(K)
-        shift = 1e-10 * max(float(K.diagonal().mean()) if K.shape[0] else 1.0, 1e-300)
-        self._lu = spla.splu(
-            (K + shift * sp.identity(K.shape[0], format="csc")).tocsc(),
-            permc_spec="MMD_AT_PLUS_A",
-            options={"SymmetricMode": True},
-            diag_pivot_thresh=0.0,
-        )
+        n = K.shape[0]
+        self.n = n
+        if n == 0:
+            return
+        shift = 1e-10 * max(float(K.diagonal().mean()), 1e-300)
+        K = (sp.csr_matrix(K) + shift * sp.identity(n, format="csr")).tocoo()
+        self._chol = CholeskySolverD(n, K.row.astype(np.int32), K.col.astype(np.int32), K.data.astype(np.float64), MatrixType.COO)
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
-        return self._lu.solve(np.asarray(rhs, dtype=np.float64))
+        b = np.ascontiguousarray(rhs, dtype=np.float64)
+        x = np.zeros_like(b)
+        if self.n:
+            self._chol.solve(b, x)
+        return x
 
 
-def normal_equations(A: sp.csr_matrix, b: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-    At = A.T.tocsr()
-    return (At @ A).tocsr(), At @ b
+def reduce_system(S: sp.csr_matrix, M: sp.csr_matrix, r: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Normal equations on the unknowns z from those on wedges: (SᵀMS, Sᵀr)."""
+    St = S.T.tocsr()
+    return (St @ (M @ S)).tocsr(), St @ r
 
 
 def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, check_time=lambda: None) -> tuple[np.ndarray, Factor, dict]:
