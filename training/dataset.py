@@ -42,7 +42,8 @@ BVH_SOURCES = {  # split -> [(probability, BVH file)]; the rest of the samples a
     "test": [(0.3, "animations/walks/dance1.bvh")],
 }
 UNITS_PER_BLEND = (3, 6)
-UNIT_AMPLITUDE = (0.2, 0.6)  # each unit's rotation is scaled by a weight in this range
+UNIT_AMPLITUDE = (0.2, 0.6)  # each unit's rotation is scaled by a weight in this range ...
+MAX_UNIT_ANGLE_DEG = 45.0  # ... and further so that no bone of the unit turns by more than this
 DETAILS_PER_SUBJECT = 6
 DETAIL_AMPLITUDE = 0.5
 DECORRELATION_TOL = 1e-6
@@ -140,7 +141,8 @@ def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
     blend = {}
     for u in units:
         key = str(u) + ("@mirror" if rng.uniform() < 0.5 else "")
-        blend[key] = blend.get(key, 0.0) + float(rng.uniform(*UNIT_AMPLITUDE))
+        cap = MAX_UNIT_ANGLE_DEG / max(model.unit_max_angle_deg(str(u)), 1e-9)
+        blend[key] = blend.get(key, 0.0) + float(rng.uniform(*UNIT_AMPLITUDE)) * min(1.0, cap)
     return label, {"source": "units", "blend": blend}
 
 

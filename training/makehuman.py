@@ -431,6 +431,10 @@ class MakeHuman:
                 out[unit] = rots
         return out
 
+    def unit_max_angle_deg(self, unit: str) -> float:
+        """Largest bone rotation of a pose unit at full weight, in degrees."""
+        return max(float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))) for R in self.pose_units[unit].values())
+
     def units_local_world(self, skel: Skeleton, blend: dict[str, float]) -> dict[int, np.ndarray]:
         """World-axis local rotations W_j of a pose-unit blend.
 
