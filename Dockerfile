@@ -1,0 +1,50 @@
+# quadfield service image: the API (`quadfield serve`) or a Celery worker (`quadfield worker`).
+# Build: docker build -t quadfield .      Run: docker run -p 8000:8000 quadfield
+# Scale-out with Redis: docker compose up --scale worker=3 (see docker-compose.yml, docs/service.md).
+
+# --- the web viewer (three.js), built into service/static/ -------------------------------------
+FROM node:20-slim AS viewer
+WORKDIR /src/viewer
+COPY viewer/package.json viewer/package-lock.json ./
+RUN npm ci --no-audit --no-fund
+COPY viewer/ ./
+RUN npm run build
+
+# --- the Python service ---------------------------------------------------------------------------
+FROM python:3.11-slim
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1
+# libgomp: OpenMP of torch/libigl; libgl1 + libglib2.0-0: pymeshlab's Qt-free runtime needs them
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends libgomp1 libgl1 libglib2.0-0 \
+    && rm -rf /var/lib/apt/lists/*
+
+WORKDIR /app
+COPY pyproject.toml constraints.txt README.md ./
+# CPU-only torch first, at the version constraints.txt pins (PyPI's default Linux wheel is the CUDA build)
+RUN pip install -c constraints.txt --index-url https://download.pytorch.org/whl/cpu torch
+COPY core/ core/
+COPY service/ service/
+COPY training/ training/
+COPY --from=viewer /src/service/static/ service/static/
+RUN pip install -c constraints.txt --extra-index-url https://download.pytorch.org/whl/cpu . \
+    && python -c "import torch; print('torch', torch.__version__)"
+# the shipped checkpoint (models/default.pt) and its model card
+COPY models/ /app/models/
+
+RUN useradd --create-home --uid 10001 quadfield \
+    && mkdir -p /data \
+    && chown quadfield:quadfield /data
+USER quadfield
+ENV QUADFIELD_HOST=0.0.0.0 \
+    QUADFIELD_PORT=8000 \
+    QUADFIELD_DATA_DIR=/data \
+    QUADFIELD_CHECKPOINT=/app/models/default.pt \
+    OMP_NUM_THREADS=1
+VOLUME ["/data"]
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s --start-period=30s \
+    CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4)" || exit 1
+CMD ["quadfield", "serve"]
