@@ -206,9 +206,13 @@ class CeleryExecutor:
         state, info = result.state, result.info
         if state in ("STARTED", "PROGRESS"):
             info = info if isinstance(info, dict) else {}
+            # STARTED carries Celery's {"pid", "hostname"}; PROGRESS our own {"worker": ...}
+            worker = info.get("worker") or {"host": info.get("hostname"), "pid": info.get("pid"), "backend": self.name}
             job = self.service.store.get(job_id)
             if job is not None and job["status"] == "queued":
-                self.service.started(job_id, info.get("worker") or {"backend": self.name})
+                self.service.started(job_id, worker)
+            elif job is not None and job.get("worker") != worker:
+                self.service.store.update(job_id, worker=worker)
             if info.get("stage"):
                 self.service.progress(job_id, info["stage"], info.get("progress", 0.0))
             return
