@@ -24,7 +24,7 @@ class ModelState:
             from core.infer import load_checkpoint
 
             started = time.perf_counter()
-            checkpoint = load_checkpoint(str(path))
+            load_checkpoint(str(path))  # proves the network can be built from it
             load_s = time.perf_counter() - started
         except Exception as exc:  # a broken or incompatible file must not stop the service
             return cls(path, reason=f"The checkpoint at {path} could not be loaded: {type(exc).__name__}: {str(exc)[:300]}")
@@ -34,7 +34,7 @@ class ModelState:
             "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
             "load_seconds": round(load_s, 3),
         }
-        meta.update(_checkpoint_metadata(checkpoint))
+        meta.update(_checkpoint_metadata(path))
         card = path.with_suffix(".json")
         if card.is_file():
             import json
@@ -46,14 +46,21 @@ class ModelState:
         return cls(path, ready=True, metadata=meta)
 
 
-def _checkpoint_metadata(checkpoint) -> dict:
-    """Whatever JSON-friendly description the loaded checkpoint carries (config, metrics, ...)."""
+def _checkpoint_metadata(path: Path) -> dict:
+    """The checkpoint's own description (format, config, metrics, data hash, epoch): everything but the weights."""
     import json
 
-    source = checkpoint if isinstance(checkpoint, dict) else vars(checkpoint) if hasattr(checkpoint, "__dict__") else {}
+    import torch
+
+    try:
+        raw = torch.load(str(path), map_location="cpu", weights_only=True)
+    except Exception:  # loadable by core.infer but not a plain dict: no extra description
+        return {}
+    if not isinstance(raw, dict):
+        return {}
     out = {}
-    for key, value in source.items():
-        if key in ("state_dict", "model", "model_state", "optimizer", "network", "net"):
+    for key, value in raw.items():
+        if key in ("state_dict", "optimizer"):
             continue
         try:
             json.dumps(value)
