@@ -1,0 +1,74 @@
+"""Field-guided quadrangulation: frame field -> seamless integer-grid map -> pure quad mesh.
+
+Stages (DESIGN.md "Quadrangulation"): target Jacobians (jacobian), matchings and singular
+vertices (matching), cut graph and combing (cutgraph), the seamless system (seamless, energy),
+greedy integer rounding (rounding), quad extraction (extract), clean-up and checks (cleanup).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.field import FrameField
+from core.mesh import MeshError, TriMesh
+
+__all__ = ["QuadResult", "quadrangulate"]
+
+
+@dataclass
+class QuadResult:
+    """Quad mesh (vertices (k,3), quads (q,4)) and a report of every stage."""
+
+    vertices: np.ndarray
+    quads: np.ndarray
+    report: dict = field(default_factory=dict)
+
+
+def quadrangulate(
+    mesh: TriMesh,
+    field: FrameField,
+    *,
+    scale: float | None = None,
+    target_faces: int | None = None,
+    time_limit: float | None = None,
+) -> QuadResult:
+    """Quad mesh of ``mesh`` following ``field``.
+
+    Without ``scale`` / ``target_faces`` the field's own vector lengths are the target edge
+    lengths; ``scale`` multiplies them; ``target_faces`` picks the multiplier that gives about
+    that many quads. ``time_limit`` (seconds) applies to every stage separately.
+    """
+    from core.quadrangulate.cleanup import clean
+    from core.quadrangulate.extract import extract_quads
+    from core.quadrangulate.parametrize import StageClock, parametrize
+
+    clock = StageClock(time_limit)
+    param = parametrize(mesh, field, scale=scale, target_faces=target_faces, clock=clock)
+    clock.start("extract")
+    extracted = extract_quads(mesh.vertices, mesh.faces, param.uv)
+    clock.stop()
+    if len(extracted.quads) == 0:
+        raise MeshError(
+            "no_quads",
+            "The parametrization gave no quads; the target edge length is probably larger than the mesh "
+            f"(expected about {param.report['expected_quads']:.1f} quads). Use a smaller scale or more target faces.",
+        )
+    clock.start("cleanup")
+    vertices, quads, checks = clean(mesh.vertices, mesh.faces, extracted.vertices, extracted.quads)
+    clock.stop()
+    V = mesh.vertices
+    report = {
+        "faces": int(len(quads)),
+        "vertices": int(len(vertices)),
+        "singularities": [
+            {"vertex": int(v), "index": float(k) / 4.0, "valence": int(4 - k), "position": V[v].round(9).tolist()}
+            for v, k in zip(param.singular.tolist(), param.index4.tolist())
+        ],
+        "flipped_triangles": int(param.report["flipped_triangles"]),
+        "timings": dict(clock.timings),
+        "parametrization": param.report,
+        "extraction": {k: v for k, v in extracted.report.items() if k != "seconds"},
+        "checks": checks,
+    }
+    return QuadResult(vertices=vertices, quads=quads, report=report)

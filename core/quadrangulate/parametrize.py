@@ -21,6 +21,9 @@ from core.quadrangulate.seamless import build_system
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
 FLIP_ROUNDS = 2
 FLIP_WEIGHT = 10.0
+#: (s,t) of the vertex that fixes the translation of a component without singular or boundary
+#: vertices: off the integers, so grid points do not land exactly on the mesh's own vertices
+PIN_OFFSET = (0.3183098861837907, 0.2718281828459045)
 #: stiffening runs only while more than this share of the triangles is flipped
 FLIP_SHARE = 0.002
 
@@ -108,7 +111,8 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
 
     clock.start("solve_and_round")
-    z, _, rep = solve_rounded(K, rhs, system.num_continuous, clock.check)
+    pins = {i: PIN_OFFSET[i % 2] for i, kind in enumerate(system.integer_kind) if kind == "pin"}
+    z, _, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check)
     report.update(rep)
     uv = _corner_uv(system, z)
     flips = energy.signed_uv_areas(uv) <= 0

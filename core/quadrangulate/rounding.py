@@ -43,8 +43,11 @@ def reduce_system(S: sp.csr_matrix, M: sp.csr_matrix, r: np.ndarray) -> tuple[sp
     return (St @ (M @ S)).tocsr(), St @ r
 
 
-def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, check_time=lambda: None) -> tuple[np.ndarray, Factor, dict]:
-    """Minimise with the unknowns from ``n_y`` on integer; returns z, the K_yy factor, a report."""
+def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, preset: dict[int, float] | None = None, check_time=lambda: None) -> tuple[np.ndarray, Factor, dict]:
+    """Minimise with the unknowns from ``n_y`` on integer; returns z, the K_yy factor, a report.
+
+    ``preset`` maps integer-unknown positions (counted from ``n_y``) to fixed values (gauge pins).
+    """
     n_z = K.shape[0]
     Kyy = K[:n_y, :n_y]
     factor = Factor(Kyy)
@@ -66,6 +69,9 @@ def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, check_time=lambda
     g = bw - Kyw.T @ y0
     w = np.zeros(n_w)
     free = np.ones(n_w, dtype=bool)
+    for idx, value in (preset or {}).items():
+        w[idx] = value
+        free[idx] = False
     rounds = 0
     while free.any():
         fixed = ~free

@@ -1,0 +1,47 @@
+"""Stage 7: clean-up and checks of the extracted quads.
+
+Unused vertices dropped, quads with a repeated vertex dropped (counted), orientation made to
+agree with the input surface's normals, vertices projected back onto the input triangles, and
+a topology report (manifold, closed, consistently oriented, Euler characteristic).
+"""
+from __future__ import annotations
+
+import igl
+import numpy as np
+
+from core.quadmesh import topology_report
+
+
+def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+    quads = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    report: dict = {}
+    srt = np.sort(quads, axis=1)
+    degenerate = (srt[:, 1:] == srt[:, :-1]).any(axis=1)
+    report["degenerate_quads_dropped"] = int(degenerate.sum())
+    quads = quads[~degenerate]
+    if len(quads) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 4), dtype=np.int64), {**report, "projected_max_distance": 0.0, "reoriented_quads": 0}
+    used, inverse = np.unique(quads, return_inverse=True)
+    vertices, quads = vertices[used], inverse.reshape(-1, 4)
+
+    sq, tri, closest = igl.point_mesh_squared_distance(
+        np.ascontiguousarray(vertices), np.ascontiguousarray(tri_vertices, dtype=np.float64), np.ascontiguousarray(tri_faces, dtype=np.int64)
+    )
+    report["projected_max_distance"] = float(np.sqrt(np.max(sq)))
+    vertices = np.asarray(closest, dtype=np.float64)
+
+    # orientation: a quad whose normal disagrees with the input triangle under its centre is flipped
+    tv, tf = np.asarray(tri_vertices, float), np.asarray(tri_faces, np.int64)
+    centre = vertices[quads].mean(axis=1)
+    _, tri_c, _ = igl.point_mesh_squared_distance(centre, tv, tf)
+    t = tf[np.asarray(tri_c, dtype=np.int64)]
+    tri_n = np.cross(tv[t[:, 1]] - tv[t[:, 0]], tv[t[:, 2]] - tv[t[:, 0]])
+    q = vertices[quads]
+    quad_n = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
+    wrong = (tri_n * quad_n).sum(axis=1) < 0
+    report["reoriented_quads"] = int(wrong.sum())
+    quads = quads.copy()
+    quads[wrong] = quads[wrong][:, ::-1]
+    report.update(topology_report(quads, len(vertices)))
+    return vertices, quads, report

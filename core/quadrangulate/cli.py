@@ -1,0 +1,49 @@
+"""`quadfield quad IN -o OUT.obj [--field F.json | --method curvature|learned] [--target-faces N | --scale S]`."""
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("quad", help="quadrangulate a triangle mesh along a frame field (OBJ output keeps quads)")
+    p.add_argument("input", help="triangle mesh (OBJ, PLY, STL, OFF, GLB)")
+    p.add_argument("-o", "--output", required=True, help="output quad mesh (.obj)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--field", default=None, help="frame field JSON for this mesh (quadfield.frame_field/1)")
+    src.add_argument("--method", choices=["curvature", "learned"], default=None, help="compute the field (default: learned)")
+    p.add_argument("--checkpoint", default=None, help="network checkpoint for --method learned")
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--target-faces", type=int, default=None, help="about this many quads")
+    size.add_argument("--scale", type=float, default=None, help="multiply the field's edge lengths by S")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds allowed per stage")
+    p.add_argument("--report", default=None, help="write the quadrangulation report (JSON) here")
+    p.set_defaults(func=_cmd_quad)
+
+
+def _cmd_quad(args) -> int:
+    from core.cli import CliError, compute_field
+    from core.field import load_json
+    from core.mesh import load
+    from core.quadmesh import write_obj
+    from core.quadrangulate import quadrangulate
+
+    if not str(args.output).lower().endswith(".obj"):
+        raise CliError("the output must be an .obj file (OBJ keeps quads)")
+    mesh = load(args.input)
+    if args.field:
+        ff = load_json(args.field, mesh.frames())
+    else:
+        ff = compute_field(mesh, args.method or "learned", args.checkpoint)
+    result = quadrangulate(mesh, ff, scale=args.scale, target_faces=args.target_faces, time_limit=args.time_limit)
+    write_obj(args.output, result.vertices, result.quads)
+    if args.report:
+        with open(args.report, "w") as fh:
+            json.dump(result.report, fh, indent=1)
+    checks = result.report["checks"]
+    print(
+        f"{result.report['faces']} quads, {result.report['vertices']} vertices, "
+        f"{len(result.report['singularities'])} singularities, {result.report['flipped_triangles']} flipped triangles, "
+        f"closed={checks['closed']} manifold={checks['manifold_edges']} -> {args.output}"
+    )
+    return 0
