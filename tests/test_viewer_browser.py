@@ -114,6 +114,13 @@ def finished(browser_page, body_file, server):
     """Upload the body through the page and wait until the page shows the result."""
     page, errors = browser_page
     page.wait_for_function("document.body.dataset.state === 'idle'")
+    assert page.is_visible("#placeholder")
+    # record every text the progress line shows while the job runs
+    page.evaluate("""() => {
+        window.progressSeen = [];
+        new MutationObserver(() => window.progressSeen.push(document.getElementById('progress-text').textContent))
+            .observe(document.getElementById('progress-text'), {childList: true, characterData: true, subtree: true});
+    }""")
     page.set_input_files("#file-input", str(body_file))
     page.select_option("#method", "curvature")
     page.click("#submit")
@@ -122,6 +129,14 @@ def finished(browser_page, body_file, server):
     job_id = page.evaluate("location.hash").removeprefix("#job=")
     job = httpx.get(f"{server}/v1/jobs/{job_id}", timeout=30).json()
     return page, errors, job
+
+
+def test_progress_follows_the_job_stages(finished):
+    page, _, _ = finished
+    seen = page.evaluate("window.progressSeen")
+    assert any("Uploading" in t for t in seen), seen
+    assert any(stage in t for t in seen for stage in ("Computing the frame field", "Quadrangulating", "Measuring quality")), seen
+    assert page.is_hidden("#placeholder") and page.is_hidden("#progress")
 
 
 def test_wireframe_and_singularities_are_drawn(finished):
@@ -177,7 +192,13 @@ def test_invalid_file_shows_the_api_detail(finished, tmp_path, server):
     assert expected.status_code in (400, 422)
     detail = expected.json()["detail"]
     seen = len(errors)
-    page.set_input_files("#file-input", str(broken))
+    # dropped onto the drop zone, as a person would
+    page.evaluate("""(text) => {
+        const data = new DataTransfer();
+        data.items.add(new File([text], 'broken.obj', {type: 'text/plain'}));
+        document.getElementById('drop-zone').dispatchEvent(new DragEvent('drop', {dataTransfer: data, bubbles: true, cancelable: true}));
+    }""", broken.read_text())
+    assert "broken.obj" in page.inner_text("#drop-zone")
     page.click("#submit")
     page.wait_for_function("document.body.dataset.state === 'error'", timeout=30_000)
     assert page.inner_text("#error").strip() == detail

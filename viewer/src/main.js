@@ -21,7 +21,12 @@ let job = null; // the finished job shown now
 let fieldRequest = null;
 
 function setState(state) {
-  document.body.dataset.state = state; // idle | running | done | error: lets tests and styles follow the page
+  document.body.dataset.state = state; // idle | running | busy | done | error: lets tests and styles follow the page
+  updateShown();
+}
+
+function updateShown() {
+  document.body.dataset.shown = view.quad ? "quads" : view.input ? "input" : "none";
 }
 
 function showError(message) {
@@ -131,6 +136,7 @@ async function loadInput(id) {
     const text = await getText(`/v1/jobs/${id}/input`);
     const { positions, faces } = parseObj(text, 3);
     view.setInputMesh(positions, faces);
+    updateShown();
   } catch (err) {
     console.warn("input mesh unavailable:", err.message);
   }
