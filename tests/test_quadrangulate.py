@@ -1,0 +1,194 @@
+"""Quadrangulation: parametrization contract, topology of the output, sizes, errors, CLI."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from core.curvature import curvature_field
+from core.field import FrameField, save_json
+from core.gt import gt_field
+from core.mesh import MeshError, edge_topology, validate
+from core.quadmesh import irregular_vertices, topology_report, valences, write_obj
+from core.quadrangulate import quadrangulate
+from core.quadrangulate.energy import signed_uv_areas
+from core.quadrangulate.jacobian import rotation_powers
+from core.quadrangulate.parametrize import parametrize
+from core.quality import hausdorff
+from core.remesh import isotropic_remesh
+from meshes import cube, grid, sphere, torus
+
+
+def _irregular_counts(result):
+    return {k: len(v) for k, v in irregular_vertices(result.quads, len(result.vertices)).items()}
+
+
+def _check_valid(mesh, result, closed=True, hausdorff_limit=0.01):
+    topo = topology_report(result.quads, len(result.vertices))
+    assert result.quads.shape[1] == 4 and len(result.quads) > 0
+    assert topo["manifold_edges"] and topo["consistently_oriented"]
+    assert topo["closed"] == closed
+    q = result.quads
+    assert (np.sort(q, axis=1)[:, 1:] != np.sort(q, axis=1)[:, :-1]).all(), "degenerate quad"
+    h = hausdorff(mesh.vertices, mesh.faces, result.vertices, result.quads, samples=20000)
+    assert h["quad_to_input"] <= hausdorff_limit
+    return topo
+
+
+@pytest.fixture(scope="module")
+def torus_case():
+    V, F = torus()
+    _, Q = torus(quads=True)
+    mesh = validate(V, F)
+    return mesh, gt_field(mesh.vertices, mesh.faces, V, Q)
+
+
+@pytest.fixture(scope="module")
+def cube_case():
+    """The triangulated cube, remeshed so that no triangle edge lies on the cube's grid lines."""
+    Vq, Q = cube(8)
+    mesh = validate(*isotropic_remesh(*cube(8, quads=False), 3000))
+    return mesh, gt_field(mesh.vertices, mesh.faces, Vq, Q)
+
+
+def test_torus_principal_field_gives_regular_closed_quads(torus_case):
+    mesh, ff = torus_case
+    result = quadrangulate(mesh, ff)
+    topo = _check_valid(mesh, result)
+    assert _irregular_counts(result) == {}
+    assert topo["euler_characteristic"] == 0
+    assert result.report["singularities"] == []
+    assert result.report["flipped_triangles"] == 0
+    # the field's lengths are the torus grid's edge lengths: 48 x 24 quads
+    assert abs(len(result.quads) - 48 * 24) <= 0.02 * 48 * 24
+
+
+def test_torus_curvature_field_gives_regular_quads():
+    mesh = validate(*torus())
+    result = quadrangulate(mesh, curvature_field(mesh))
+    topo = _check_valid(mesh, result)
+    assert _irregular_counts(result) == {}
+    assert topo["euler_characteristic"] == 0
+
+
+def test_cube_gt_field_has_eight_valence_three_vertices(cube_case):
+    mesh, ff = cube_case
+    result = quadrangulate(mesh, ff)
+    # 8×8 quads per side cut across the remesh's rounded cube edges: flat quads stay within 2%
+    topo = _check_valid(mesh, result, hausdorff_limit=0.02)
+    assert _irregular_counts(result) == {3: 8}
+    assert topo["euler_characteristic"] == 2
+    assert sorted(s["valence"] for s in result.report["singularities"]) == [3] * 8
+    assert abs(len(result.quads) - 6 * 64) <= 0.05 * 6 * 64
+    finer = quadrangulate(mesh, ff, scale=0.5)
+    _check_valid(mesh, finer)
+    assert _irregular_counts(finer) == {3: 8}
+
+
+def test_sphere_curvature_field_keeps_the_fields_singularities():
+    mesh = validate(*sphere(4))
+    result = quadrangulate(mesh, curvature_field(mesh))
+    topo = _check_valid(mesh, result)
+    assert topo["euler_characteristic"] == 2
+    want: dict[int, int] = {}
+    for s in result.report["singularities"]:
+        want[s["valence"]] = want.get(s["valence"], 0) + 1
+    assert _irregular_counts(result) == want
+    assert sum((4 - k) * n for k, n in want.items()) == 8  # Σ index = χ = 2
+
+
+def test_grid_with_boundary_gives_clean_boundary():
+    Vq, Q = grid(10, 8)
+    mesh = validate(*isotropic_remesh(*grid(10, 8, quads=False), 600))
+    result = quadrangulate(mesh, gt_field(mesh.vertices, mesh.faces, Vq, Q))
+    topo = _check_valid(mesh, result, closed=False)
+    assert topo["euler_characteristic"] == 1
+    assert topo["boundary_edges"] == 2 * (10 + 8)
+    assert _irregular_counts(result) == {}
+    val = valences(result.quads, len(result.vertices))
+    assert (val == 2).sum() == 4  # the four corners
+
+
+def test_parametrization_satisfies_the_extraction_contract(cube_case):
+    mesh, ff = cube_case
+    p = parametrize(mesh, ff)
+    topo = edge_topology(mesh.faces)
+    F, E, ef = mesh.faces, topo["edges"], topo["edge_faces"]
+    f, g = ef[p.edges, 0], ef[p.edges, 1]
+    R = rotation_powers(p.r_combed)
+    t = []
+    for end in (0, 1):
+        v = E[p.edges, end]
+        uf = p.uv[f, np.argmax(F[f] == v[:, None], 1)]
+        ug = p.uv[g, np.argmax(F[g] == v[:, None], 1)]
+        t.append(ug - np.einsum("kij,kj->ki", R, uf))
+    assert np.abs(t[0] - t[1]).max() < 1e-9  # one transition per edge
+    assert np.abs(t[0] - np.rint(t[0])).max() < 1e-9  # integer translation
+    corners = np.isin(F, p.singular)
+    assert corners.any() and np.abs(p.uv[corners] - np.rint(p.uv[corners])).max() < 1e-9
+    assert (signed_uv_areas(p.uv) > 0).mean() > 0.999
+    assert sorted(p.index4.tolist()) == [1] * 8
+
+
+def test_target_faces_and_scale_set_the_size(torus_case):
+    mesh, ff = torus_case
+    result = quadrangulate(mesh, ff, target_faces=300)
+    assert 0.8 * 300 <= len(result.quads) <= 1.2 * 300
+    coarse = quadrangulate(mesh, ff, scale=2.0)
+    assert abs(len(coarse.quads) - 48 * 24 / 4) <= 0.1 * 48 * 24 / 4
+    assert _irregular_counts(coarse) == {}
+
+
+def test_several_components_are_each_quadrangulated(torus_case, cube_case):
+    (tm, tf), (cm, cf) = torus_case, cube_case
+    V = np.concatenate([tm.vertices, cm.vertices + [5.0, 0.0, 0.0]])
+    F = np.concatenate([tm.faces, cm.faces + len(tm.vertices)])
+    mesh = validate(V, F)
+    frames = mesh.frames()
+    ff = FrameField.from_world(frames, np.concatenate([tf.u, cf.u]), np.concatenate([tf.v, cf.v]))
+    result = quadrangulate(mesh, ff)
+    topo = _check_valid(mesh, result, hausdorff_limit=0.02)
+    assert topo["euler_characteristic"] == 2
+    assert _irregular_counts(result) == {3: 8}
+
+
+def test_errors_are_mesh_errors(torus_case):
+    mesh, ff = torus_case
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, FrameField.from_world(validate(*cube(3, quads=False)).frames(), np.ones((108, 3)), np.ones((108, 3))))
+    assert err.value.code == "field_mismatch"
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, ff, scale=1.0, target_faces=10)
+    assert err.value.code == "bad_request"
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, ff, scale=-1.0)
+    assert err.value.code == "bad_request"
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, ff, time_limit=1e-9)
+    assert err.value.code == "timeout" and "jacobian" in err.value.detail
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, ff, scale=100.0)
+    assert err.value.code == "no_quads"
+
+
+def test_cli_writes_quads(tmp_path, torus_case):
+    mesh, ff = torus_case
+    write_obj(tmp_path / "t.obj", mesh.vertices, mesh.faces)
+    save_json(ff, tmp_path / "f.json")
+    proc = subprocess.run(
+        [sys.executable, "-m", "core.cli", "quad", str(tmp_path / "t.obj"), "-o", str(tmp_path / "q.obj"),
+         "--field", str(tmp_path / "f.json"), "--target-faces", "500", "--report", str(tmp_path / "r.json")],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    faces = [line.split() for line in (tmp_path / "q.obj").read_text().splitlines() if line.startswith("f ")]
+    assert faces and all(len(f) == 5 for f in faces)
+    assert 400 <= len(faces) <= 600
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["checks"]["closed"] and set(report["timings"]) >= {"jacobian", "matching", "cut_graph", "extract"}
+    bad = subprocess.run(
+        [sys.executable, "-m", "core.cli", "quad", str(tmp_path / "t.obj"), "-o", str(tmp_path / "q.obj"), "--field", str(tmp_path / "missing.json")],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert bad.returncode == 2 and "error" in bad.stderr and "Traceback" not in bad.stderr
