@@ -212,22 +212,64 @@ def test_result_does_not_depend_on_the_per_face_charts(make):
     assert topology_report(res.quads, len(res.vertices)) == topology_report(ref.quads, len(ref.vertices))
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_flipped_triangles_are_counted_not_fatal(seed):
+def _folded_rectangle(seed: int, moves):
     V, F = rectangle(8.0, 6.0, 300, seed)
     uv2 = V[:, :2].copy()
-    rng = np.random.default_rng(seed + 10)
-    inner = np.nonzero((uv2 > 0.5).all(1) & (uv2 < [7.5, 5.5]).all(1))[0]
-    uv2[rng.choice(inner, 3, replace=False)] += rng.normal(0, 0.6, (3, 2))
-    t0 = time.perf_counter()
-    res = extract_quads(V, F, uv2[F])
-    assert time.perf_counter() - t0 < 30
-    rep = res.report
+    for v, target in moves(uv2):
+        uv2[v] = target
     a, b = uv2[F[:, 1]] - uv2[F[:, 0]], uv2[F[:, 2]] - uv2[F[:, 0]]
-    assert rep["flipped_triangles"] == int((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] < 0).sum()) > 0
+    return V, F, uv2[F], int((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] < 0).sum())
+
+
+def _random_pushes(seed):
+    def moves(uv2):
+        rng = np.random.default_rng(seed + 10)
+        inner = np.nonzero((uv2 > 0.5).all(1) & (uv2 < [7.5, 5.5]).all(1))[0]
+        return [(v, uv2[v] + rng.normal(0, 0.6, 2)) for v in rng.choice(inner, 3, replace=False)]
+    return moves
+
+
+def _push_over_integer_point(seed):
+    def moves(uv2):  # the vertex nearest (3.45, 3.4) folds its 1-ring over the integer point (3, 3)
+        return [(np.argmin(np.linalg.norm(uv2 - [3.45, 3.4], axis=1)), [2.8 + 0.1 * seed, 2.75])]
+    return moves
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fold_overs_without_integer_points_cost_nothing(seed):
+    V, F, uv, flipped = _folded_rectangle(seed, _random_pushes(seed))
+    t0 = time.perf_counter()
+    res = extract_quads(V, F, uv)
+    assert time.perf_counter() - t0 < 30
+    assert res.report["flipped_triangles"] == flipped > 0
+    topo = check_valid(res, closed=False)
+    assert len(res.quads) == 48 and topo["euler_characteristic"] == 1
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_fold_over_showing_an_integer_point_twice_is_merged(seed):
+    V, F, uv, flipped = _folded_rectangle(seed, _push_over_integer_point(seed))
+    res = extract_quads(V, F, uv)
+    assert res.report["flipped_triangles"] == flipped > 0
+    assert res.report["fold_copies_merged"] == 1 and res.report["grid_vertices_in_faces"] == 36
+    topo = check_valid(res, closed=False)
+    assert len(res.quads) == 48 and topo["euler_characteristic"] == 1
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
+
+
+@pytest.mark.parametrize("sigma", [0.05, 0.2, 1.0])
+def test_heavy_folding_still_gives_a_manifold_oriented_mesh(sigma):
+    V, F = rectangle(8.0, 6.0, 300, 5)
+    inner = (V[:, :2] > 0.01).all(1) & (V[:, :2] < [7.99, 5.99]).all(1)
+    uv2 = V[:, :2] + np.random.default_rng(6).normal(0, sigma, (len(V), 2)) * inner[:, None]
+    res = extract_quads(V, F, uv2[F])
+    rep = res.report
+    assert rep["flipped_triangles"] > 0 and 0 < len(res.quads) <= 48 + rep["fold_copies_merged"]
     check_valid(res, closed=False)
-    assert 0 < len(res.quads) <= 48
-    assert rep["quads"] == len(res.quads)
+    torn = V[F][:, :, :2] + np.random.default_rng(5).normal(0, 0.3, (len(F), 1, 2))  # not a cut-mesh map
+    rep = extract_quads(V, F, torn).report
+    assert rep["transitions_over_tolerance"] > 0 and rep["open_half_edges"] > 0
 
 
 def test_degenerate_and_collapsed_uv_do_not_crash():

@@ -67,12 +67,14 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     times["grid_vertices"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    pa, pb, ka, kb, piece_problems = K.pieces(
+    pa, pb, ka, kb, plen, piece_problems = K.pieces(
         F, UV, area < -AREA_TOL, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot, nbr_t,
-        fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["edge0"],
+        fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["en_lam"], nodes["edge0"],
         nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
     )
-    origin, head, twin, nxt, open_traces = K.half_edges(nodes["count"], nodes["grid"], nodes["cyclic"], pa, pb, ka, kb)
+    origin, head, twin, key, net, open_traces = K.trace_half_edges(nodes["count"], nodes["grid"], pa, pb, ka, kb, plen)
+    merged = _merge_fold_copies(origin, head, twin, key, net, nodes["cyclic"])
+    nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
     times["edges"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -93,6 +95,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "crossings": int(nodes["count"] - nodes["grid"].sum()),
         "pieces": int(len(pa)),
         "edges_traced": closed // 2,
+        "fold_copies_merged": int(merged),
         "open_half_edges": int(open_traces),
         "faces_built": int(cycles),
         "quads": int(len(quads)),
@@ -223,11 +226,59 @@ def _nodes(V, F, UV, valid, edges, start_f, start_c, boundary) -> dict:
     cyclic = np.concatenate([~boundary[vids], edges["of"][en_edge] >= 0, np.ones(len(fn_face), bool)])
     position = np.concatenate([V[vids], en_pos, fn_pos])
     return {
-        "vnode": vnode, "en_start": en_start, "en_s": en_s, "en_t": en_t, "edge0": len(vids),
+        "vnode": vnode, "en_start": en_start, "en_s": en_s, "en_t": en_t, "en_lam": en_lam, "edge0": len(vids),
         "fn_start": fn_start, "fn_pts": fn_pts, "face0": len(vids) + len(en_s),
         "count": len(grid), "grid": grid, "cyclic": cyclic, "position": position,
         "grid_kind": kind[grid],
     }
+
+
+def _merge_fold_copies(origin, head, twin, key, net, cyclic) -> int:
+    """Contract traces of (about) zero uv length: they join two copies of one integer point that
+    a fold-over shows twice. The merged vertex's half-edges are spliced in counter-clockwise
+    order (the usual edge contraction); ``origin``, ``head`` and ``key`` are updated in place
+    (keys of merged vertices become their new positions). Returns the number of merges.
+    """
+    short = np.nonzero((head >= 0) & (np.abs(net) < 0.5))[0]
+    short = short[(short < twin[short]) & cyclic[origin[short]] & cyclic[head[short]]]
+    if len(short) == 0:
+        return 0
+    parent: dict[int, int] = {}
+
+    def find(x: int) -> int:
+        while parent.get(x, x) != x:
+            x = parent[x]
+        return x
+
+    touched = np.unique(np.concatenate([origin[short], head[short]]))
+    slots = np.nonzero(np.isin(origin, touched) & (head >= 0))[0]
+    ring: dict[int, list[int]] = {int(x): [] for x in touched}
+    for s_ in slots[np.lexsort((key[slots], origin[slots]))]:
+        ring[int(origin[s_])].append(int(s_))
+    merges = 0
+    for h in short.tolist():
+        t = int(twin[h])
+        x, z = find(int(origin[h])), find(int(head[h]))
+        if head[h] < 0:
+            continue
+        rx = ring[x]
+        if x == z:  # both copies already merged: the trace is a loop, drop it
+            rx.remove(h)
+            rx.remove(t)
+        else:
+            rz = ring.pop(z)
+            i, j = rx.index(h), rz.index(t)
+            ring[x] = rx[:i] + rz[j + 1:] + rz[:j] + rx[i + 1:]
+            parent[z] = x
+            merges += 1
+        head[h] = head[t] = -1
+    for x, members in ring.items():
+        for i, s_ in enumerate(members):
+            origin[s_] = x
+            key[s_] = float(i)
+    alive = head >= 0
+    head[alive] = origin[twin[alive]]
+    return merges
 
 
 def _barycentric_points(V, F, UV, face, pts) -> np.ndarray:

@@ -244,9 +244,10 @@ def _find_edge_node(e, f, ax, k, edge_cf, nbr_rot, nbr_t, l, en_start, en_s, en_
 
 @njit(cache=True)
 def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr_rot, nbr_t,
-           fan_index, fan_size, vnode, en_start, en_s, en_t, edge_node0, fn_start, fn_pts,
+           fan_index, fan_size, vnode, en_start, en_s, en_t, en_lam, edge_node0, fn_start, fn_pts,
            face_node0):
-    """All iso-line pieces: (node_a, node_b, key_a, key_b) plus a count of inconsistencies.
+    """All iso-line pieces: (node_a, node_b, key_a, key_b, signed uv length) plus a count of
+    inconsistencies.
 
     key_x is the sortable direction of the piece leaving node x (see :func:`_angle_key`).
     Iso-lines run through flipped and degenerate triangles too (so a fold-over without grid
@@ -260,6 +261,7 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
     pb = np.empty(cap, np.int64)
     ka = np.empty(cap, np.float64)
     kb = np.empty(cap, np.float64)
+    plen = np.empty(cap, np.float64)
     n = 0
     problems = 0
     buf = 3
@@ -329,6 +331,8 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
                         pb = _grow_i(pb, cap)
                         ka = _grow_f(ka, cap)
                         kb = _grow_f(kb, cap)
+                        plen = _grow_f(plen, cap)
+                    plen[n] = (bpos[i + 1] - bpos[i]) * (-1.0 if flipped[f] else 1.0)
                     pa[n] = bnode[i]
                     pb[n] = bnode[i + 1]
                     ka[n] = _face_key(f, bkind[i], bloc[i], d_up, uv, flipped, edge_cf, face_edges, fan_index)
@@ -376,6 +380,10 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
                 pb = _grow_i(pb, cap)
                 ka = _grow_f(ka, cap)
                 kb = _grow_f(kb, cap)
+                plen = _grow_f(plen, cap)
+            lam_prev = 0.0 if i == 0 else en_lam[en_start[e] + i - 1]
+            lam_cur = 1.0 if i == cnt else en_lam[en_start[e] + i]
+            plen[n] = (lam_cur - lam_prev) * math.hypot(b0 - a0, b1 - a1)
             pa[n] = prev
             pb[n] = cur
             ka[n] = prev_key
@@ -383,7 +391,7 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
             n += 1
             prev = cur
             prev_key = next_key
-    return pa[:n], pb[:n], ka[:n], kb[:n], problems
+    return pa[:n], pb[:n], ka[:n], kb[:n], plen[:n], problems
 
 
 @njit(cache=True)
@@ -415,14 +423,14 @@ def _grow_f(a, cap):
 
 
 @njit(cache=True)
-def half_edges(num_nodes, grid, cyclic, pa, pb, ka, kb):
-    """Trace quad edges through crossings and link half-edges around grid nodes.
+def trace_half_edges(num_nodes, grid, pa, pb, ka, kb, plen):
+    """Trace quad edges from grid nodes through crossings to the next grid node.
 
-    A half-edge is (grid node, incident piece); it is followed through crossing nodes (which
-    must have exactly two pieces) to the next grid node. Returns per incidence slot: origin,
-    head (-1 when the trace stays open), twin, key and ``nxt`` (the next half-edge of the
-    face on its left, -1 where that face is outside the surface or unknown), plus the number
-    of open traces.
+    A half-edge is (grid node, incident piece), one per incidence slot; it is followed through
+    crossing nodes (which must have exactly two pieces). Returns per slot: origin, head (-1
+    when the trace stays open), twin, key (direction at the origin), the signed uv length of
+    the trace (about 1 for a quad edge, about 0 for a trace between two copies of one integer
+    point across a fold-over), and the number of open traces.
     """
     npieces = pa.shape[0]
     deg = np.zeros(num_nodes + 1, np.int64)
@@ -445,6 +453,7 @@ def half_edges(num_nodes, grid, cyclic, pa, pb, ka, kb):
     head = np.full(ns, -1, np.int64)
     twin = np.full(ns, -1, np.int64)
     key = np.zeros(ns, np.float64)
+    net = np.zeros(ns, np.float64)
     open_traces = 0
     for x in range(num_nodes):
         if not grid[x]:
@@ -458,6 +467,7 @@ def half_edges(num_nodes, grid, cyclic, pa, pb, ka, kb):
             else:
                 key[s] = kb[p]
                 cur = pa[p]
+            length = plen[p]
             last = p
             steps = 0
             ok = True
@@ -469,49 +479,60 @@ def half_edges(num_nodes, grid, cyclic, pa, pb, ka, kb):
                 if q == last:
                     q = inc_piece[start[cur] + 1]
                 cur = pb[q] if pa[q] == cur else pa[q]
+                length += plen[q]
                 last = q
                 steps += 1
             if not ok:
                 open_traces += 1
                 continue
+            net[s] = length
             for t in range(start[cur], start[cur + 1]):
                 if inc_piece[t] == last:
                     twin[s] = t
                     head[s] = cur
-    # counter-clockwise order of the closed half-edges at each grid node
+    return origin, head, twin, key, net, open_traces
+
+
+@njit(cache=True)
+def link_next(num_nodes, cyclic, origin, head, twin, key):
+    """``nxt`` per half-edge: the next half-edge of the face on its left, -1 where that face
+    is outside the surface. Half-edges with head -1 are ignored. Outgoing half-edges are
+    ordered counter-clockwise by key; next(h) is the one just clockwise of twin(h).
+    """
+    ns = origin.shape[0]
+    count = np.zeros(num_nodes + 1, np.int64)
+    for s in range(ns):
+        if head[s] >= 0:
+            count[origin[s] + 1] += 1
+    ostart = np.cumsum(count)
+    fill = ostart[:-1].copy()
+    order = np.empty(ostart[num_nodes], np.int64)
+    for s in range(ns):
+        if head[s] >= 0:
+            order[fill[origin[s]]] = s
+            fill[origin[s]] += 1
     pos = np.full(ns, -1, np.int64)
-    order = np.empty(ns, np.int64)
-    ostart = np.zeros(num_nodes + 1, np.int64)
-    o = 0
     for x in range(num_nodes):
-        ostart[x] = o
-        if not grid[x]:
-            continue
-        s0 = o
-        for s in range(start[x], start[x + 1]):
-            if head[s] >= 0:
-                order[o] = s
-                o += 1
-        for i in range(s0 + 1, o):
+        s0 = ostart[x]
+        for i in range(s0 + 1, ostart[x + 1]):
             j = i
             while j > s0 and key[order[j - 1]] > key[order[j]]:
                 order[j - 1], order[j] = order[j], order[j - 1]
                 j -= 1
-        for i in range(s0, o):
+        for i in range(s0, ostart[x + 1]):
             pos[order[i]] = i
-    ostart[num_nodes] = o
     nxt = np.full(ns, -1, np.int64)
     for s in range(ns):
         if head[s] < 0:
             continue
         t = twin[s]
-        y = head[s]
+        y = origin[t]
         i = pos[t]
         if i > ostart[y]:
             nxt[s] = order[i - 1]
         elif cyclic[y]:
             nxt[s] = order[ostart[y + 1] - 1]
-    return origin, head, twin, nxt, open_traces
+    return nxt
 
 
 @njit(cache=True)
