@@ -41,8 +41,9 @@ BVH_SOURCES = {  # split -> [(probability, BVH file)]; the rest of the samples a
     "val": [(0.3, "poses/benchmark.bvh")],
     "test": [(0.3, "animations/walks/dance1.bvh")],
 }
-UNITS_PER_BLEND = (3, 6)
-UNIT_AMPLITUDE = (0.2, 0.6)  # each unit's rotation is scaled by a weight in this range ...
+BODY_UNITS_PER_BLEND = (2, 4)  # units that move arms, legs, spine or head ...
+OTHER_UNITS_PER_BLEND = 2  # ... plus up to this many hand, foot or face units
+UNIT_AMPLITUDE = (0.3, 0.8)  # each unit's rotation is scaled by a weight in this range ...
 MAX_UNIT_ANGLE_DEG = 45.0  # ... and further so that no bone of the unit turns by more than this
 DETAILS_PER_SUBJECT = 6
 DETAIL_AMPLITUDE = 0.5
@@ -131,12 +132,16 @@ def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
             return f"bvh:{rel}", {"source": "bvh", "file": rel, "frame": int(rng.integers(frames))}
         r -= p
     held = held_out_units(model)
-    train_units = [u for u in model.pose_units if u not in held]
-    k = int(rng.integers(UNITS_PER_BLEND[0], UNITS_PER_BLEND[1] + 1))
+    pool = [u for u in model.pose_units if u not in held] if spec.split == "train" else list(model.pose_units)
+    body = [u for u in pool if model.unit_moves_body(u)]
+    others = [u for u in pool if not model.unit_moves_body(u)]
+    n_body = int(rng.integers(BODY_UNITS_PER_BLEND[0], BODY_UNITS_PER_BLEND[1] + 1))
+    n_other = int(rng.integers(0, OTHER_UNITS_PER_BLEND + 1))
+    units = list(rng.choice(body, size=n_body, replace=False)) + list(rng.choice(others, size=n_other, replace=False))
     if spec.split == "train":
-        units, label = list(rng.choice(train_units, size=k, replace=False)), "units:train"
+        label = "units:train"
     else:
-        units = [str(rng.choice(held))] + list(rng.choice([u for u in model.pose_units], size=k - 1, replace=False))
+        units[int(rng.integers(len(units)))] = str(rng.choice(held))
         label = "units:heldout"
     blend = {}
     for u in units:

@@ -197,6 +197,7 @@ GAME_SKELETON_MAP = {
         ("UpLeg", "upperleg01"), ("LoLeg", "lowerleg01"), ("Foot", "foot"))},
 }
 
+BODY_BONE_STEMS = {"clavicle", "shoulder", "upperarm", "lowerarm", "spine", "neck", "head", "pelvis", "upperleg", "lowerleg"}
 LIMB_BONES = {"clavicle", "upperarm01", "lowerarm01", "upperleg01", "lowerleg01", "foot"}
 
 # pose-unit bone names from an older MakeHuman rig -> default-skeleton bones (unambiguous ones);
@@ -430,6 +431,10 @@ class MakeHuman:
             if rots:
                 out[unit] = rots
         return out
+
+    def unit_moves_body(self, unit: str) -> bool:
+        """Whether a pose unit turns an arm, leg, spine, neck or head bone (not only hands, feet, face)."""
+        return any(b.split(".")[0].rstrip("0123456789") in BODY_BONE_STEMS for b in self.pose_units[unit])
 
     def unit_max_angle_deg(self, unit: str) -> float:
         """Largest bone rotation of a pose unit at full weight, in degrees."""

@@ -1,0 +1,150 @@
+"""Training dataset builder (issue 5): samples, decorrelation, splits, resumability, CLI."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.mesh import face_frames
+from core.quadmesh import triangulate_quads
+from core.subdivide import catmull_clark
+from meshes import MAKEHUMAN
+from training.dataset import (
+    HELD_OUT,
+    build_dataset,
+    distance_to,
+    in_region,
+    is_closed_manifold,
+    plan,
+    sample_pose,
+    sample_shape,
+    surviving_edges,
+)
+from training.makehuman import load_model
+
+pytestmark = pytest.mark.skipif(not (MAKEHUMAN / "3dobjs" / "base.obj").is_file(), reason="MakeHuman assets missing")
+
+FACES = 3000
+KEYS = {
+    "tri_vertices": np.float32, "tri_faces": np.int32, "gt_local_u": np.float32, "gt_local_v": np.float32,
+    "gt_u": np.float32, "gt_v": np.float32, "quad_vertices": np.float32, "quad_faces": np.int32,
+}
+STRINGS = {"subject", "shape_params", "pose_source", "pose_params", "units"}
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model(str(MAKEHUMAN))
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds")
+    summary = build_dataset(MAKEHUMAN, out, 1, 1, 1, FACES, workers=1, seed=3, progress=False)
+    assert summary["failed"] == [] and summary["built"] == 3
+    return out
+
+
+def _samples(out: Path):
+    man = json.loads((out / "manifest.json").read_text())
+    return [(rel, np.load(out / rel)) for split in ("train", "val", "test") for rel in man["splits"][split]]
+
+
+@pytest.mark.slow
+def test_samples_have_the_agreed_keys_and_face_count(built):
+    samples = _samples(built)
+    assert len(samples) == 3
+    for _, d in samples:
+        assert set(d.files) == set(KEYS) | STRINGS
+        for k, dtype in KEYS.items():
+            assert d[k].dtype == dtype, k
+        m = len(d["tri_faces"])
+        assert abs(m - FACES) <= 0.02 * FACES
+        assert d["gt_u"].shape == (m, 3) and d["gt_local_u"].shape == (m, 2)
+        assert str(d["units"]) == "decimetre"
+        json.loads(str(d["shape_params"])), json.loads(str(d["pose_params"]))
+        assert is_closed_manifold(d["tri_faces"].astype(np.int64))
+
+
+@pytest.mark.slow
+def test_no_edge_of_q_or_q_prime_survives(built):
+    for _, d in _samples(built):
+        TV, TF = d["tri_vertices"].astype(float), d["tri_faces"].astype(np.int64)
+        QV, QF = d["quad_vertices"].astype(float), d["quad_faces"].astype(np.int64)
+        Q2V, Q2F = catmull_clark(QV, QF, 1)
+        assert surviving_edges(TV, TF, QV, QF) == 0
+        assert surviving_edges(TV, TF, Q2V, Q2F) == 0
+
+
+def test_surviving_edges_finds_edges_that_survive(model):
+    """The check can fail: a triangulation of Q' keeps all of Q's (and Q''s) edges."""
+    from meshes import body_quads
+
+    V, Q = catmull_clark(*body_quads(), steps=1)
+    part = Q[:400]
+    assert surviving_edges(V, triangulate_quads(part), V, Q) > 1000
+
+
+@pytest.mark.slow
+def test_triangles_stay_close_to_q_and_field_is_tangent(built):
+    for _, d in _samples(built):
+        TV, TF = d["tri_vertices"].astype(float), d["tri_faces"].astype(np.int64)
+        QV, QF = d["quad_vertices"].astype(float), d["quad_faces"].astype(np.int64)
+        diag = np.linalg.norm(QV.max(0) - QV.min(0))
+        assert distance_to(TV, QV, QF).max() < 0.005 * diag
+        n = face_frames(TV, TF).n
+        for key in ("gt_u", "gt_v"):
+            vec = d[key].astype(float)
+            length = np.linalg.norm(vec, axis=1)
+            assert length.min() > 0
+            assert np.abs((vec * n).sum(1)).max() < 1e-4 * length.max()
+        # local and world agree
+        frames = face_frames(TV, TF)
+        assert np.allclose(frames.to_world(d["gt_local_u"].astype(float)), d["gt_u"], atol=1e-5)
+
+
+@pytest.mark.slow
+def test_rerun_writes_nothing_new(built):
+    before = {p: p.stat().st_mtime_ns for p in built.rglob("*") if p.is_file()}
+    summary = build_dataset(MAKEHUMAN, built, 1, 1, 1, FACES, workers=1, seed=3, progress=False)
+    after = {p: p.stat().st_mtime_ns for p in built.rglob("*") if p.is_file()}
+    assert summary["built"] == 0 and summary["skipped"] == 3
+    assert before == after
+
+
+@pytest.mark.slow
+def test_manifest_splits_share_no_subject(built):
+    man = json.loads((built / "manifest.json").read_text())
+    assert set(man) >= {"version", "faces", "seed", "split_rule", "splits", "subjects", "counts"}
+    assert man["counts"] == {"train": 1, "val": 1, "test": 1} and man["faces"] == FACES
+    by_split = {s: {str(np.load(built / rel)["subject"]) for rel in rels} for s, rels in man["splits"].items()}
+    assert not (by_split["train"] & by_split["val"]) and not (by_split["train"] & by_split["test"])
+    assert not (by_split["val"] & by_split["test"])
+    assert all(man["subjects"][s]["split"] == split for split, subs in by_split.items() for s in subs)
+
+
+def test_split_rule_holds_on_a_large_plan(model):
+    specs = plan(120, 40, 40, seed=0)
+    subjects = {s: {x.subject for x in specs if x.split == s} for s in ("train", "val", "test")}
+    assert not (subjects["train"] & subjects["val"]) and not (subjects["train"] & subjects["test"])
+    sources = {s: set() for s in subjects}
+    for spec in specs:
+        shape = sample_shape(model, spec)
+        if spec.split == "train":
+            assert not any(in_region(shape, r) for r in HELD_OUT.values())
+        else:
+            assert in_region(shape, HELD_OUT[spec.split])
+        sources[spec.split].add(sample_pose(model, spec)[0])
+    assert not (sources["train"] & sources["val"]) and not (sources["train"] & sources["test"])
+    assert len(sources["train"]) >= 2
+
+
+def test_subject_shape_is_shared_by_its_poses(model):
+    specs = [s for s in plan(12, 0, 0, seed=1) if s.subject == "train-s0001"]
+    shapes = {json.dumps(sample_shape(model, s), sort_keys=True) for s in specs}
+    poses = {json.dumps(sample_pose(model, s)[1], sort_keys=True) for s in specs}
+    assert len(specs) == 6 and len(shapes) == 1 and len(poses) == 6
