@@ -31,17 +31,31 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     report["projected_max_distance"] = float(np.sqrt(np.max(sq)))
     vertices = np.asarray(closest, dtype=np.float64)
 
-    # orientation: a quad whose normal disagrees with the input triangle under its centre is flipped
-    tv, tf = np.asarray(tri_vertices, float), np.asarray(tri_faces, np.int64)
-    centre = vertices[quads].mean(axis=1)
-    _, tri_c, _ = igl.point_mesh_squared_distance(centre, tv, tf)
-    t = tf[np.asarray(tri_c, dtype=np.int64)]
-    tri_n = np.cross(tv[t[:, 1]] - tv[t[:, 0]], tv[t[:, 2]] - tv[t[:, 0]])
-    q = vertices[quads]
-    quad_n = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
-    wrong = (tri_n * quad_n).sum(axis=1) < 0
+    # orientation: the extractor keeps the input's orientation; a component whose quads mostly
+    # disagree with the input's normals (the input itself was inside out) is flipped as a whole
+    wrong = _disagreeing_components(np.asarray(tri_vertices, float), np.asarray(tri_faces, np.int64), vertices, quads)
     report["reoriented_quads"] = int(wrong.sum())
     quads = quads.copy()
     quads[wrong] = quads[wrong][:, ::-1]
     report.update(topology_report(quads, len(vertices)))
     return vertices, quads, report
+
+
+def _disagreeing_components(tv: np.ndarray, tf: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Quads in connected components whose area-weighted normals mostly point against the input's."""
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+
+    centre = vertices[quads].mean(axis=1)
+    _, tri_c, _ = igl.point_mesh_squared_distance(centre, tv, tf)
+    t = tf[np.asarray(tri_c, dtype=np.int64)]
+    tri_n = np.cross(tv[t[:, 1]] - tv[t[:, 0]], tv[t[:, 2]] - tv[t[:, 0]])
+    tri_n /= np.maximum(np.linalg.norm(tri_n, axis=1, keepdims=True), 1e-300)
+    q = vertices[quads]
+    agreement = (np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1]) * tri_n).sum(axis=1)
+    n = len(vertices)
+    graph = sp.coo_matrix((np.ones(3 * len(quads)), (np.repeat(quads[:, 0], 3), quads[:, 1:].ravel())), shape=(n, n))
+    _, label = csgraph.connected_components(graph, directed=False)
+    comp = label[quads[:, 0]]
+    score = np.bincount(comp, weights=agreement, minlength=label.max() + 1)
+    return score[comp] < 0

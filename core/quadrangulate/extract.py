@@ -106,6 +106,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "degenerate_triangles": int((np.abs(area) <= AREA_TOL).sum()),
         "cut_edges": int(edges["cut"].sum()),
         "rotated_edges": int((edges["r"] != 0).sum()),
+        "collapsed_edges": int(edges["collapsed"].sum()),
         "transition_max_residual": float(edges["residual"].max(initial=0.0)),
         "transitions_over_tolerance": int((edges["residual"] > RESIDUAL_TOL).sum()),
         "nonmanifold_corners": int((fan_index < 0).sum()),
@@ -175,7 +176,9 @@ def _edge_transitions(F: np.ndarray, UV: np.ndarray, topo: dict) -> dict:
         t[inner] = tt.astype(np.int64)
         residual[inner] = np.maximum(np.abs(ra - tt).max(1), np.abs(rb - tt).max(1))
     cut = (of >= 0) & ((r != 0) | (t != 0).any(1))
-    return {"cf": cf, "cl": cl, "of": of, "ol": ol, "r": r, "t": t, "residual": residual, "cut": cut}
+    collapsed = (UV[cf, cl] == UV[cf, (cl + 1) % 3]).all(1)
+    return {"cf": cf, "cl": cl, "of": of, "ol": ol, "r": r, "t": t, "residual": residual, "cut": cut,
+            "collapsed": collapsed}
 
 
 def _neighbour_transitions(m: int, edges: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -351,9 +351,8 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
         on_t = a1 == b1 and a1 == math.floor(a1)
         if not (on_s or on_t):
             continue
-        if on_s and on_t:
-            problems += 1  # zero-length edge in uv
-            continue
+        # an edge collapsed to one integer point gives a piece of length 0, which the
+        # contraction of zero-length traces later merges into one vertex
         va = vnode[faces[f, ca]]
         vb = vnode[faces[f, cb]]
         if va < 0 or vb < 0:
