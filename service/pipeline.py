@@ -149,6 +149,8 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     res = quadrangulate(mesh, frame_field, scale=inp.scale, target_faces=inp.target_faces, time_limit=inp.time_limit)
     timings["quadrangulate"] = time.perf_counter() - t
     report["quadrangulation"] = _jsonable(res.report)
+    for sub, seconds in (res.report.get("timings") or {}).items():  # the quadrangulator's own stages
+        timings[f"quadrangulate.{sub}"] = float(seconds)
 
     from core.quality import quality_report
 

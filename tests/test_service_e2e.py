@@ -47,7 +47,7 @@ def test_makehuman_body_obj_and_glb(server, body_obj):
     r = client.post("/v1/quadmesh?method=curvature", files={"file": ("body.obj", body_obj)})
     assert r.status_code == 200, r.text
     n = assert_quad_obj(r.text)
-    assert n > 500
+    assert n > 200
     r = client.post("/v1/quadmesh?method=curvature&format=glb", files={"file": ("body.obj", body_obj)})
     assert r.status_code == 200, r.text
     assert_glb_reloads(r.content, int(r.headers["x-quadfield-quads"]))

@@ -1,0 +1,34 @@
+"""Imported by the worker pool's forkserver (see service.pool.PRELOAD): runs one tiny job there.
+
+Every job process is forked from the forkserver, so it inherits what this warm-up loaded:
+imported modules, numba kernels and libigl's lazily initialised parts. Without it each job
+pays about two seconds of start-up before doing any work. A failure here only costs that
+time back; it never stops the pool.
+"""
+from __future__ import annotations
+
+
+def _tiny_torus_obj(n_major: int = 12, n_minor: int = 6) -> bytes:
+    import numpy as np
+
+    from core.quadmesh import obj_text
+
+    i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
+    phi, theta = 2 * np.pi * i / n_major, 2 * np.pi * j / n_minor
+    V = np.stack([(2 + 0.7 * np.cos(theta)) * np.cos(phi), (2 + 0.7 * np.cos(theta)) * np.sin(phi), 0.7 * np.sin(theta)], -1)
+    idx = lambda a, b: (a % n_major) * n_minor + (b % n_minor)
+    Q = np.stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)], -1).reshape(-1, 4)
+    return obj_text(V.reshape(-1, 3), np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]])).encode()
+
+
+def warm_up() -> bool:
+    from service.pipeline import JobInput, run
+
+    try:
+        run(JobInput(mesh=_tiny_torus_obj(), format="obj", method="curvature"))
+        return True
+    except Exception:
+        return False
+
+
+WARMED = warm_up()
