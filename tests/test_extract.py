@@ -272,6 +272,23 @@ def test_heavy_folding_still_gives_a_manifold_oriented_mesh(sigma):
     assert rep["transitions_over_tolerance"] > 0 and rep["open_half_edges"] > 0
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_mesh_edge_collapsed_onto_an_integer_point_gives_one_vertex(seed):
+    V, F = rectangle(8.0, 6.0, 300, seed)
+    from core.mesh import edge_topology
+
+    E = edge_topology(F)["edges"]
+    e = E[np.argmin(np.linalg.norm(V[E].mean(1)[:, :2] - [3.0 + 0.02 * seed, 3.0], axis=1))]
+    uv2 = V[:, :2].copy()
+    uv2[e] = [3.0, 3.0]  # both ends of one edge on the grid point (3, 3)
+    res = extract_quads(V, F, uv2[F])
+    rep = res.report
+    assert rep["collapsed_edges"] == 1 and rep["degenerate_triangles"] == 2 and rep["fold_copies_merged"] == 1
+    topo = check_valid(res, closed=False)
+    assert len(res.quads) == 48 and topo["euler_characteristic"] == 1
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
+
+
 def test_degenerate_and_collapsed_uv_do_not_crash():
     V, F = rectangle(3.0, 3.0, 60, 3)
     uv = V[F][:, :, :2].copy()

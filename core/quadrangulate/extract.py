@@ -75,6 +75,13 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     origin, head, twin, key, net, open_traces = K.trace_half_edges(nodes["count"], nodes["grid"], pa, pb, ka, kb, plen)
     merged = _merge_fold_copies(origin, head, twin, key, net, nodes["cyclic"])
     nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
+    digons = 0
+    while merged:
+        removed = _remove_digons(head, twin, nxt)
+        if not removed:
+            break
+        digons += removed
+        nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
     times["edges"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -96,6 +103,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "pieces": int(len(pa)),
         "edges_traced": closed // 2,
         "fold_copies_merged": int(merged),
+        "digons_removed": int(digons),
         "open_half_edges": int(open_traces),
         "faces_built": int(cycles),
         "quads": int(len(quads)),
@@ -282,6 +290,26 @@ def _merge_fold_copies(origin, head, twin, key, net, cyclic) -> int:
     alive = head >= 0
     head[alive] = origin[twin[alive]]
     return merges
+
+
+def _remove_digons(head, twin, nxt) -> int:
+    """Faces of two edges (left behind when merging fold copies joins two edges to the same
+    neighbour): keep one edge, re-pairing the outer half-edges as twins. In place; returns
+    the number removed."""
+    h = np.nonzero((head >= 0) & (nxt >= 0))[0]
+    h = h[(nxt[nxt[h]] == h) & (nxt[h] != h)]
+    done = 0
+    for h1 in h.tolist():
+        t2 = int(nxt[h1])
+        if head[h1] < 0 or head[t2] < 0:
+            continue
+        t1, h2 = int(twin[h1]), int(twin[t2])
+        if t1 == t2:
+            continue
+        head[h1] = head[t2] = -1
+        twin[t1], twin[h2] = h2, t1
+        done += 1
+    return done
 
 
 def _barycentric_points(V, F, UV, face, pts) -> np.ndarray:
