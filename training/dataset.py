@@ -166,7 +166,7 @@ def decimate_manifold(vertices: np.ndarray, faces: np.ndarray, target_faces: int
     """
     import pyfqmr
 
-    for aggressiveness in (7, 5, 3):
+    for aggressiveness in (5, 3, 7):
         s = pyfqmr.Simplify()
         s.setMesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int32))
         s.simplify_mesh(target_count=int(target_faces), aggressiveness=aggressiveness, preserve_border=True, verbose=False)
