@@ -39,6 +39,7 @@ WIRE = (0x1F, 0x4F, 0xD1)
 FIELD = (0x0F, 0x9D, 0x58)
 VALENCE3 = (0xE8, 0x26, 0x2C)
 BODY_FACES = 4000
+TARGET_QUADS = 1500
 JOB_TIMEOUT_MS = 400_000
 
 
@@ -123,6 +124,7 @@ def finished(browser_page, body_file, server):
     }""")
     page.set_input_files("#file-input", str(body_file))
     page.select_option("#method", "curvature")
+    page.fill("#target-faces", str(TARGET_QUADS))
     page.click("#submit")
     page.wait_for_function("['done', 'error'].includes(document.body.dataset.state)", timeout=JOB_TIMEOUT_MS)
     assert page.evaluate("document.body.dataset.state") == "done", page.inner_text("#error")
@@ -161,6 +163,15 @@ def test_report_shows_the_api_face_count(finished):
     assert page.inner_text("#report-vertices").replace(",", "") == str(job["quality"]["vertices"])
     irregular = job["quality"]["irregular_vertices"]["total"]
     assert page.inner_text("#report-irregular").replace(",", "").startswith(str(irregular))
+    assert job["params"].get("target_faces") == TARGET_QUADS, job["params"]
+    assert f"{job['timings']['quadrangulate']:.2f} s" in page.inner_text("#report-timings")
+    hausdorff = job["quality"]["hausdorff"]["two_sided"]
+    assert page.inner_text("#report-hausdorff") == f"{100 * hausdorff:.3f} %"
+    # the markers drawn (counted by the page from the OBJ) agree with the API's irregular vertices
+    by_valence = {int(k): n for k, n in job["quality"]["irregular_vertices"]["by_valence"].items()}
+    assert int(page.inner_text("#count-v3")) == by_valence.get(3, 0)
+    assert int(page.inner_text("#count-v5")) == by_valence.get(5, 0)
+    assert int(page.inner_text("#count-vother")) == sum(n for k, n in by_valence.items() if k not in (3, 5))
     for name in ("download-obj", "download-glb", "download-field"):
         assert page.get_attribute(f"#{name}", "href").startswith(f"/v1/jobs/{job['id']}/")
 

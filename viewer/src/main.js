@@ -123,12 +123,22 @@ async function showJob(id) {
   const { positions, faces } = parseObj(text, 4);
   await inputShown;
   view.setQuadMesh(positions, faces);
+  showMarkerCounts(view.counts.irregular);
   job = finished;
   showReport(finished);
   $("view-options").hidden = false;
   $("progress").hidden = true;
   await applyToggles();
   setState("done");
+}
+
+/** The legend's counts of the markers drawn, by valence class. */
+function showMarkerCounts(irregular) {
+  let other = 0;
+  for (const [valence, ids] of irregular) if (valence !== 3 && valence !== 5) other += ids.length;
+  $("count-v3").textContent = (irregular.get(3) || []).length;
+  $("count-v5").textContent = (irregular.get(5) || []).length;
+  $("count-vother").textContent = other;
 }
 
 async function loadInput(id) {
@@ -158,6 +168,19 @@ function row(label, value, id) {
   return tr;
 }
 
+/** "load 1.2 s, quadrangulate 20 s (extract 18 s, ...), total 22 s": stages, their sub-steps ("stage.step"), the sum. */
+function timingText(timings) {
+  const stages = Object.entries(timings).filter(([k]) => !k.includes("."));
+  const total = stages.reduce((sum, [, s]) => sum + s, 0);
+  const parts = stages.map(([stage, seconds]) => {
+    const steps = Object.entries(timings)
+      .filter(([k]) => k.startsWith(stage + "."))
+      .map(([k, s]) => `${k.slice(stage.length + 1)} ${s.toFixed(2)} s`);
+    return `${stage} ${seconds.toFixed(2)} s${steps.length ? ` (${steps.join(", ")})` : ""}`;
+  });
+  return parts.length ? `${parts.join(", ")}; total ${total.toFixed(2)} s` : "–";
+}
+
 function showReport(j) {
   const q = j.quality || {};
   const body = $("report-body");
@@ -180,17 +203,7 @@ function showReport(j) {
     row("Field", `${j.report?.field_source || j.params?.method || "–"}`),
   );
   if (input) body.append(row("Input triangles", fmt(input.faces)));
-  const timings = j.timings || {};
-  const total = Object.values(timings).reduce((a, b) => a + b, 0);
-  body.append(
-    row(
-      "Timings",
-      Object.entries(timings)
-        .map(([k, s]) => `${k} ${s.toFixed(2)} s`)
-        .join(", ") + (total ? ` (total ${total.toFixed(2)} s)` : ""),
-      "report-timings",
-    ),
-  );
+  body.append(row("Timings", timingText(j.timings || {}), "report-timings"));
   $("download-obj").href = j.links.quadmesh_obj;
   $("download-obj").download = `${j.id}.obj`;
   $("download-glb").href = j.links.quadmesh_glb;

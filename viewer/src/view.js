@@ -87,6 +87,25 @@ function triangleEdges(triangles) {
   return new Uint32Array(out);
 }
 
+function medianSize(u, v) {
+  const sizes = u.map((w, f) => 0.5 * (Math.hypot(...w) + Math.hypot(...v[f]))).sort((a, b) => a - b);
+  return sizes[Math.floor(sizes.length / 2)] || 1;
+}
+
+/** Indices of the first face whose barycenter falls in each cubic cell of the given size. */
+function sampleOnePerCell(barycenters, cell) {
+  const taken = new Set();
+  const faces = [];
+  for (let f = 0; f < barycenters.length / 3; f++) {
+    const key = [0, 1, 2].map((k) => Math.floor(barycenters[3 * f + k] / cell)).join(",");
+    if (!taken.has(key)) {
+      taken.add(key);
+      faces.push(f);
+    }
+  }
+  return faces;
+}
+
 export class MeshView {
   constructor(canvas) {
     this.canvas = canvas;
@@ -203,9 +222,9 @@ export class MeshView {
   }
 
   /**
-   * Frame-field crosses: per input face two segments through its barycenter along u and v, CROSS_SCALE times as long
-   * as |u| and |v| (the field's target edge lengths; a bit shorter so neighbouring crosses do not touch), lifted
-   * slightly off the surface.
+   * Frame-field crosses: two segments through a face's barycenter along u and v, CROSS_SCALE times as long as |u| and
+   * |v| (the field's target edge lengths), lifted slightly off the surface. One face per grid cell of the median
+   * size is drawn, so the crosses tile the surface like the quads the field asks for instead of piling up.
    */
   setField(u, v) {
     if (!this.input) throw new Error("the input mesh is not loaded");
@@ -213,16 +232,16 @@ export class MeshView {
       throw new Error(`The field has ${u.length} frames but the input mesh has ${this.input.numFaces} faces.`);
     }
     const { barycenters: p, normals: n, numFaces } = this.input;
-    const size = this.input.bbox.getSize(new THREE.Vector3()).length();
-    const lift = size * 0.002;
+    const faces = sampleOnePerCell(p, medianSize(u, v));
+    const lift = this.input.bbox.getSize(new THREE.Vector3()).length() * 0.002;
     const h = CROSS_SCALE / 2;
-    const out = new Float32Array(numFaces * 4 * 3);
-    for (let f = 0; f < numFaces; f++) {
+    const out = new Float32Array(faces.length * 4 * 3);
+    faces.forEach((f, i) => {
       const cx = p[3 * f] + lift * n[3 * f];
       const cy = p[3 * f + 1] + lift * n[3 * f + 1];
       const cz = p[3 * f + 2] + lift * n[3 * f + 2];
       for (const [k, w] of [[0, u[f]], [1, v[f]]]) {
-        const o = (4 * f + 2 * k) * 3;
+        const o = (4 * i + 2 * k) * 3;
         out[o] = cx - h * w[0];
         out[o + 1] = cy - h * w[1];
         out[o + 2] = cz - h * w[2];
@@ -230,10 +249,11 @@ export class MeshView {
         out[o + 4] = cy + h * w[1];
         out[o + 5] = cz + h * w[2];
       }
-    }
+    });
     const geometry = new THREE.BufferGeometry();
     geometry.setAttribute("position", new THREE.BufferAttribute(out, 3));
     this.field = new THREE.LineSegments(geometry, new THREE.LineBasicMaterial({ color: COLORS.field }));
+    this.field.userData = { drawn: faces.length, faces: numFaces };
     this.inputGroup.add(this.field);
     this.applyOptions();
   }
