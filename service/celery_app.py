@@ -62,5 +62,7 @@ def worker_main(concurrency: int, loglevel: str = "INFO") -> None:
     settings = get_settings()
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, str(settings.threads_per_job))
+    import service.warmup  # noqa: F401  (prefork children inherit the loaded modules and compiled kernels)
+
     app = make_celery(settings)
     app.worker_main(["worker", f"--concurrency={concurrency}", f"--loglevel={loglevel}", "--pool=prefork", "-n", "quadfield@%h"])

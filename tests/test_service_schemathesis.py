@@ -11,6 +11,8 @@ from service.app import create_app
 from service_helpers import make_settings
 from service_server import live_server
 
+pytestmark = pytest.mark.slow
+
 # the document does not depend on settings; building the app starts nothing
 schema = schemathesis.openapi.from_dict(create_app(make_settings(Path("/nonexistent"))).openapi())
 
