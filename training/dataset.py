@@ -48,6 +48,7 @@ MAX_UNIT_ANGLE_DEG = 45.0  # ... and further so that no bone of the unit turns b
 DETAILS_PER_SUBJECT = 6
 DETAIL_AMPLITUDE = 0.5
 DECORRELATION_TOL = 1e-6
+MANIFEST_EVERY = 20  # samples between manifest updates during a build
 
 SPLIT_RULE = (
     "Splits are by subject (one set of shape sliders), never by sample. Val subjects have "
@@ -336,32 +337,44 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
             raise MeshError("dataset_mismatch", f"{out} holds a dataset with faces={old.get('faces')}, seed={old.get('seed')}; "
                             "use another --out or the same --faces/--seed.")
     specs = plan(n_train, n_val, n_test, seed)
-    todo = [s for s in specs if not (out / s.relpath).is_file()]
+    position: dict[str, float] = {}  # how far into its split a sample is, 0..1
+    for split in SPLITS:
+        same = [s for s in specs if s.split == split]
+        position.update({s.relpath: i / len(same) for i, s in enumerate(same)})
+    # interleave the splits so that a partial build already has train, val and test samples
+    todo = sorted((s for s in specs if not (out / s.relpath).is_file()),
+                  key=lambda s: (position[s.relpath], SPLITS.index(s.split)))
     failed: list[str] = []
     t0 = time.perf_counter()
+
+    def write_manifest() -> None:
+        done = {s.relpath for s in specs if (out / s.relpath).is_file()}
+        text = json.dumps(manifest(specs, faces, seed, done, model), indent=1, sort_keys=True)
+        if not mpath.is_file() or mpath.read_text() != text:
+            tmp = mpath.with_name("manifest.json.tmp")
+            tmp.write_text(text)
+            os.replace(tmp, mpath)
+
     jobs = [(makehuman, str(out), s, faces) for s in todo]
     if todo:
         from tqdm import tqdm
 
         bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="sample", disable=not progress)
-        if workers > 1:
-            with get_context("spawn").Pool(workers) as pool:
-                results = pool.imap_unordered(_build_one, jobs)
-                for rel, _, err in results:
-                    if err:
-                        failed.append(f"{rel}: {err}")
-                    bar.update(1)
-        else:
-            for job in jobs:
-                rel, _, err = _build_one(job)
+
+        def consume(results) -> None:
+            for k, (rel, _, err) in enumerate(results, 1):
                 if err:
                     failed.append(f"{rel}: {err}")
                 bar.update(1)
+                if k % MANIFEST_EVERY == 0:
+                    write_manifest()  # a build still running is already usable
+
+        if workers > 1:
+            with get_context("spawn").Pool(workers) as pool:
+                consume(pool.imap_unordered(_build_one, jobs))
+        else:
+            consume(map(_build_one, jobs))
         bar.close()
-    done = {s.relpath for s in specs if (out / s.relpath).is_file()}
-    man = manifest(specs, faces, seed, done, model)
-    text = json.dumps(man, indent=1, sort_keys=True)
-    if not mpath.is_file() or mpath.read_text() != text:
-        mpath.write_text(text)
+    write_manifest()
     return {"built": len(todo) - len(failed), "skipped": len(specs) - len(todo), "failed": failed,
             "seconds": time.perf_counter() - t0, "manifest": str(mpath)}
