@@ -217,3 +217,50 @@ def test_settings_from_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("QUADFIELD_REDIS_URL", "redis://example:6379/0")
     s = Settings()
     assert (s.max_faces, s.job_time_limit_s, s.redis_url) == (1234, 7.5, "redis://example:6379/0")
+
+
+def test_time_limits_fail_the_job_and_504_the_sync_request(tmp_path):
+    settings = make_settings(tmp_path, job_time_limit_s=0.01, sync_time_limit_s=0.01)
+    mesh = obj_bytes(*torus(*QUAD_TORUS, quads=False))
+    with TestClient(create_app(settings)) as c:
+        r = post_mesh(c, "/v1/quadmesh", mesh)
+        assert r.status_code == 504 and r.json()["error"] == "timeout" and "/v1/jobs" in r.json()["detail"]
+        job = wait_for_job(c.get, post_mesh(c, "/v1/jobs", mesh).json()["id"])
+        assert job["status"] == "failed" and job["error"]["code"] == "timeout"
+        assert "time limit" in job["error"]["detail"]
+        assert c.get("/healthz").status_code == 200
+
+
+def test_delete_cancels_a_running_job(client):
+    job_id = post_mesh(client, "/v1/jobs", obj_bytes(*torus(64, 32, quads=False))).json()["id"]
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        job = client.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] == "running" and job["worker"]:
+            break
+        time.sleep(0.005)
+    assert job["status"] == "running"
+    assert client.delete(f"/v1/jobs/{job_id}").status_code == 204
+    pid = job["worker"]["pid"]
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and _alive(pid):
+        time.sleep(0.05)
+    assert not _alive(pid), "the job's process is still running after DELETE"
+    assert client.get(f"/v1/jobs/{job_id}").status_code == 404
+    time.sleep(0.3)  # let the executor thread record the outcome of the killed process
+    assert not client.app.state.ctx.store.job_dir(job_id).exists()
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a killed child stays a zombie until the pool reaps it
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[1][0] != "Z"
+    except FileNotFoundError:
+        return False
