@@ -7,6 +7,7 @@ the job store and the metrics.
 """
 from __future__ import annotations
 
+import logging
 import os
 import socket
 import threading
@@ -19,6 +20,8 @@ from service.metrics import Metrics
 from service.pool import ProcessPool
 from service.settings import Settings
 from service.store import UNFINISHED, JobStore
+
+log = logging.getLogger("quadfield.service")
 
 
 class JobService:
@@ -116,7 +119,8 @@ class LocalExecutor:
             self.service.finished(job_id, Outcome("error", code="interrupted", detail="The service restarted while the job was pending."))
 
     def submit(self, job_id: str, inp: pipeline.JobInput) -> None:
-        self._threads.submit(self._run, job_id, inp)
+        spooled = inp.spooled(self.service.store.job_dir(job_id) / f"upload.{inp.format}")
+        self._threads.submit(self._run, job_id, spooled)
 
     def _run(self, job_id: str, inp: pipeline.JobInput) -> None:
         store = self.service.store
@@ -194,8 +198,8 @@ class CeleryExecutor:
             for job_id in pending:
                 try:
                     self._poll(job_id)
-                except Exception as exc:  # Redis hiccup: try again on the next round
-                    self.service.store.update(job_id, error_detail=f"polling Celery failed: {exc}")
+                except Exception:  # Redis hiccup: try again on the next round
+                    log.warning("polling Celery for job %s failed", job_id, exc_info=True)
 
     def _poll(self, job_id: str) -> None:
         from celery import states

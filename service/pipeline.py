@@ -38,10 +38,22 @@ class JobInput:
     checkpoint: str | None = None
     time_limit: float | None = None
     quadrangulate: bool = True
+    mesh_path: str | None = None  # where the upload waits on disk while queued (then ``mesh`` is empty)
+
+    def spooled(self, path: Path) -> "JobInput":
+        """A copy whose mesh bytes wait in ``path`` instead of memory (queued jobs can be many and large)."""
+        from dataclasses import replace
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(self.mesh)
+        return replace(self, mesh=b"", mesh_path=str(path))
+
+    def mesh_bytes(self) -> bytes:
+        return Path(self.mesh_path).read_bytes() if self.mesh_path else self.mesh
 
     def to_payload(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "mesh"}
-        d["mesh_b64"] = base64.b64encode(self.mesh).decode("ascii")
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("mesh", "mesh_path")}
+        d["mesh_b64"] = base64.b64encode(self.mesh_bytes()).decode("ascii")
         return d
 
     @classmethod
@@ -133,7 +145,7 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
         return time.perf_counter()
 
     t = stage("load")
-    mesh = load(inp.mesh, inp.format, max_faces=inp.max_faces)
+    mesh = load(inp.mesh_bytes(), inp.format, max_faces=inp.max_faces)
     timings["load"] = time.perf_counter() - t
 
     t = stage("field")
