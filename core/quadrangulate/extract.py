@@ -25,6 +25,7 @@ import numpy as np
 
 from core.mesh import MeshError, edge_topology
 from core.quadrangulate import extract_kernels as K
+from core.quadrangulate.extract_filter import manifold_quads, surface_normals
 
 #: corner coordinates this close to an integer are taken as that integer
 SNAP_TOL = 1e-9
@@ -57,7 +58,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     UV = _snap(UV)
     edges = _edge_transitions(F, UV, topo)
     nbr_face, nbr_rot, nbr_t = _neighbour_transitions(len(F), edges)
-    fan_index, fan_size, boundary, start_f, start_c = K.corner_fans(F, nbr_face, nbr_rot, nbr_t, UV, len(V))
+    fan_index, fan_size, boundary, start_f, start_c, turns, gap = K.corner_fans(F, nbr_face, nbr_rot, nbr_t, UV, len(V))
     area = _signed_areas(UV)
     valid = area > AREA_TOL
     times["charts"] = time.perf_counter() - t0
@@ -87,7 +88,8 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     t0 = time.perf_counter()
     max_len = max(64, 4 * int(nodes["grid"].sum()) + 8)
     cycle_quads, cycles, non_quad, open_walks = K.face_cycles(head, nxt, origin, max_len)
-    used, quads = np.unique(cycle_quads, return_inverse=True)
+    keep, dropped = manifold_quads(cycle_quads, nodes["position"], nodes["normal"])
+    used, quads = np.unique(cycle_quads[keep], return_inverse=True)
     quads = quads.reshape(-1, 4).astype(np.int64)
     out_vertices = nodes["position"][used]
     times["faces"] = time.perf_counter() - t0
@@ -108,6 +110,8 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "faces_built": int(cycles),
         "quads": int(len(quads)),
         "non_quad_cycles_dropped": int(non_quad),
+        "quads_against_surface_dropped": dropped["quads_against_surface"],
+        "quads_on_nonmanifold_edges_dropped": dropped["quads_on_nonmanifold_edges"],
         "open_face_walks": int(open_walks),
         "inconsistent_iso_lines": int(piece_problems),
         "flipped_triangles": int((area < -AREA_TOL).sum()),
@@ -117,6 +121,8 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "collapsed_edges": int(edges["collapsed"].sum()),
         "transition_max_residual": float(edges["residual"].max(initial=0.0)),
         "transitions_over_tolerance": int((edges["residual"] > RESIDUAL_TOL).sum()),
+        "cone_turns": {int(k): int(((turns == k) & ~boundary).sum()) for k in (1, 2, 3)},
+        "cones_off_the_grid": int((gap > RESIDUAL_TOL).sum()),
         "nonmanifold_corners": int((fan_index < 0).sum()),
         "seconds": {k: round(v, 4) for k, v in times.items()},
     }
@@ -236,10 +242,11 @@ def _nodes(V, F, UV, valid, edges, start_f, start_c, boundary) -> dict:
     kind = np.concatenate([np.zeros(len(vids), np.int8), np.ones(len(en_s), np.int8), np.full(len(fn_face), 2, np.int8)])
     cyclic = np.concatenate([~boundary[vids], edges["of"][en_edge] >= 0, np.ones(len(fn_face), bool)])
     position = np.concatenate([V[vids], en_pos, fn_pos])
+    normal = surface_normals(V, F, vids, np.stack([cf, edges["of"][en_edge]], 1), fn_face)
     return {
         "vnode": vnode, "en_start": en_start, "en_s": en_s, "en_t": en_t, "en_lam": en_lam, "edge0": len(vids),
         "fn_start": fn_start, "fn_pts": fn_pts, "face0": len(vids) + len(en_s),
-        "count": len(grid), "grid": grid, "cyclic": cyclic, "position": position,
+        "count": len(grid), "grid": grid, "cyclic": cyclic, "position": position, "normal": normal,
         "grid_kind": kind[grid],
     }
 

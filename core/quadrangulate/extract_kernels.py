@@ -40,10 +40,13 @@ def rotate(r, x, y):
 def corner_fans(faces, nbr_face, nbr_rot, nbr_t, uv, num_vertices):
     """Order the corners around each vertex counter-clockwise and make corner uv consistent.
 
-    Returns ``fan_index`` (m,3): position of the corner in its vertex's fan; ``fan_size`` and
-    ``boundary`` per vertex; ``start`` (v,2): the first corner (face, corner) of the fan. The
-    uv of every corner is rewritten as the fan's first corner carried by the exact (integer)
-    composition of edge transitions, so the charts of one vertex agree to rounding.
+    Returns ``fan_index`` (m,3): position of the corner in its vertex's fan; per vertex
+    ``fan_size``, ``boundary``, the fan's first corner (``start_f``, ``start_c``), the quarter
+    turns of the transitions composed once around an interior vertex (``turns``; non-zero at
+    a cone point) and how far that composition moves the vertex's uv (``gap``; non-zero when
+    a cone point is not on an integer point). The uv of every corner is rewritten as the
+    fan's first corner carried by the exact (integer) composition of edge transitions, so the
+    charts of one vertex agree to rounding.
     """
     m = faces.shape[0]
     start_f = np.full(num_vertices, -1, np.int64)
@@ -60,6 +63,8 @@ def corner_fans(faces, nbr_face, nbr_rot, nbr_t, uv, num_vertices):
                     boundary[v] = True
     fan_index = np.full((m, 3), -1, np.int64)
     fan_size = np.zeros(num_vertices, np.int64)
+    turns = np.zeros(num_vertices, np.int64)
+    gap = np.zeros(num_vertices, np.float64)
     for v in range(num_vertices):
         f = start_f[v]
         if f < 0:
@@ -85,19 +90,23 @@ def corner_fans(faces, nbr_face, nbr_rot, nbr_t, uv, num_vertices):
             for k in range(3):
                 if faces[g, k] == faces[f, c]:
                     cg = k
-            if cg < 0 or fan_index[g, cg] >= 0:
-                break
             rg = nbr_rot[f, lo]
             a, b = rotate(rg, tas, tat)
             tas = a + nbr_t[f, lo, 0]
             tat = b + nbr_t[f, lo, 1]
             racc = (racc + rg) % 4
+            if cg >= 0 and g == start_f[v] and cg == start_c[v]:
+                xs, xt = rotate(racc, u0s, u0t)
+                turns[v] = racc
+                gap[v] = max(abs(xs + tas - u0s), abs(xt + tat - u0t))
+            if cg < 0 or fan_index[g, cg] >= 0:
+                break
             f = g
             c = cg
             if n > 10000:
                 break
         fan_size[v] = n
-    return fan_index, fan_size, boundary, start_f, start_c
+    return fan_index, fan_size, boundary, start_f, start_c, turns, gap
 
 
 @njit(cache=True)

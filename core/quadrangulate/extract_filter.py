@@ -1,0 +1,55 @@
+"""Last step of the extraction: keep only quads that form a manifold, consistently oriented mesh.
+
+Where the integer-grid map is locally injective every walked 4-cycle is a correct quad and
+nothing here changes the result. Where it is not (pleats, exploding charts) the walk can
+produce a quad twice, once per orientation, or edges shared by three quads; such quads are
+dropped and counted, so the caller always gets a valid mesh plus an honest report.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def surface_normals(V: np.ndarray, F: np.ndarray, vertex_ids: np.ndarray, edge_faces: np.ndarray,
+                    face_ids: np.ndarray) -> np.ndarray:
+    """Unit normals of the input surface at vertex, edge and face nodes (in that order).
+
+    ``edge_faces`` (k,2) holds the one or two faces of each edge node (-1 where absent).
+    """
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    vn = np.zeros((len(V), 3))
+    for c in range(3):
+        np.add.at(vn, F[:, c], fn)
+    en = fn[edge_faces[:, 0]] + np.where(edge_faces[:, 1:] >= 0, fn[edge_faces[:, 1]], 0.0)
+    n = np.concatenate([vn[vertex_ids], en, fn[face_ids]])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def manifold_quads(quads: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Mask of the quads to keep, and counts of the dropped ones.
+
+    First quads whose normal points against the surface (the backs of folded-over regions),
+    then, until none is left, quads on a directed edge used twice or an edge used thrice.
+    """
+    keep = np.ones(len(quads), bool)
+    if len(quads) == 0:
+        return keep, {"quads_against_surface": 0, "quads_on_nonmanifold_edges": 0}
+    p = positions[quads]
+    qn = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+    against = (qn * normals[quads].sum(1)).sum(1) <= 0
+    keep &= ~against
+    nonmanifold = 0
+    n = np.int64(quads.max() + 1)
+    for _ in range(8):
+        idx = np.nonzero(keep)[0]
+        q = quads[idx]
+        a, b = q.ravel(), np.roll(q, -1, axis=1).ravel()
+        _, d_inv, d_cnt = np.unique(a * n + b, return_inverse=True, return_counts=True)
+        _, u_inv, u_cnt = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True, return_counts=True)
+        bad_edge = (d_cnt[d_inv] > 1) | (u_cnt[u_inv] > 2)
+        bad = bad_edge.reshape(-1, 4).any(1)
+        if not bad.any():
+            break
+        keep[idx[bad]] = False
+        nonmanifold += int(bad.sum())
+    return keep, {"quads_against_surface": int(against.sum()), "quads_on_nonmanifold_edges": nonmanifold}
