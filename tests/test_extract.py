@@ -315,6 +315,13 @@ def test_bad_input_raises_mesh_error():
     bad[0, 0, 0] = np.nan
     with pytest.raises(MeshError):
         extract_quads(V, F, bad)
+    flipped = F.copy()
+    flipped[0] = flipped[0, ::-1]
+    with pytest.raises(MeshError, match="oriented"):
+        extract_quads(V, flipped, uv)
+    third = np.array([[F[0, 1], F[0, 0], len(V) - 1]])  # a third triangle on the edge F[0, 0]-F[0, 1]
+    with pytest.raises(MeshError, match="manifold"):
+        extract_quads(V, np.concatenate([F, third]), np.concatenate([uv, uv[:1]]))
 
 
 def test_speed_on_a_40k_triangle_torus():

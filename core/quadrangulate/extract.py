@@ -157,21 +157,31 @@ def _rot(r: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], axis=1)
 
 
-def _corner_of(F: np.ndarray, f: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.argmax(F[f] == v[:, None], axis=1)
+def _local_edge_index(F: np.ndarray, face_edges: np.ndarray, ne: int) -> np.ndarray:
+    """(E,2): local index (0..2) of each edge in its slot-0 face (the one running it low->high,
+    as core.mesh.edge_topology orders them) and in its slot-1 face."""
+    m = len(F)
+    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()
+    out = np.zeros((ne, 2), np.int64)
+    out[face_edges.ravel(), (a > b).astype(np.int64)] = np.tile(np.arange(3), m)
+    return out
 
 
 def _edge_transitions(F: np.ndarray, UV: np.ndarray, topo: dict) -> dict:
     """Per edge: canonical face cf (corner cl starts its run of the edge), the other face of
     (-1 on the boundary, corner ol starts its run), and the transition (r, t) from cf to of."""
-    E = topo["edges"]
     ef = topo["edge_faces"]
-    ne = len(E)
-    cf = np.where(ef[:, 0] >= 0, ef[:, 0], ef[:, 1])
-    of = np.where(ef[:, 0] >= 0, ef[:, 1], -1)
-    ids = np.arange(ne)
-    cl = np.argmax(topo["face_edges"][cf] == ids[:, None], axis=1)
-    va, vb = F[cf, cl], F[cf, (cl + 1) % 3]
+    ne = len(ef)
+    uses = np.bincount(topo["face_edges"].ravel(), minlength=ne)
+    if (uses > 2).any():
+        raise MeshError("non_manifold", "Extraction needs a manifold mesh; an edge has more than two triangles.")
+    if ((uses == 2) & (ef < 0).any(1)).any():
+        raise MeshError("not_oriented", "Extraction needs consistently oriented triangles; two neighbours disagree.")
+    local = _local_edge_index(F, topo["face_edges"], ne)
+    first = np.where(ef[:, 0] >= 0, 0, 1)
+    cf = ef[np.arange(ne), first]
+    cl = local[np.arange(ne), first]
+    of = np.where(first == 0, ef[:, 1], -1)
     r = np.zeros(ne, np.int64)
     t = np.zeros((ne, 2), np.int64)
     residual = np.zeros(ne)
@@ -179,10 +189,11 @@ def _edge_transitions(F: np.ndarray, UV: np.ndarray, topo: dict) -> dict:
     inner = np.nonzero(of >= 0)[0]
     if len(inner):
         g = of[inner]
-        ol[inner] = np.argmax(topo["face_edges"][g] == inner[:, None], axis=1)
+        ol[inner] = local[inner, 1]
         af, bf = UV[cf[inner], cl[inner]], UV[cf[inner], (cl[inner] + 1) % 3]
-        ag, bg = UV[g, _corner_of(F, g, va[inner])], UV[g, _corner_of(F, g, vb[inner])]
-        err = np.stack([np.linalg.norm((bg - ag) - _rot(np.full(len(g), k), bf - af), axis=1) for k in range(4)], 1)
+        bg, ag = UV[g, ol[inner]], UV[g, (ol[inner] + 1) % 3]  # g runs the edge the other way
+        df, dg = bf - af, bg - ag
+        err = np.stack([((dg - _rot(np.full(len(g), k), df)) ** 2).sum(1) for k in range(4)], 1)
         rr = np.argmin(err, axis=1)
         ra, rb = ag - _rot(rr, af), bg - _rot(rr, bf)
         tt = np.round(0.5 * (ra + rb))
