@@ -132,11 +132,16 @@ class LocalExecutor:
                 self._pids[job_id] = pid
             self.service.started(job_id, {"host": socket.gethostname(), "pid": pid, "backend": self.name})
 
+        from service.pool import Outcome
+
         try:
             outcome = self.pool.run(
                 pipeline.run, inp, store.job_dir(job_id), self.service.settings.job_time_limit_s,
                 on_start=on_start, on_progress=lambda stage, fraction: self.service.progress(job_id, stage, fraction),
             )
+        except Exception as exc:  # the pool itself failed (e.g. no process could be started): the job must not hang
+            log.exception("could not run job %s", job_id)
+            outcome = Outcome("crashed", code="worker_crashed", detail=f"No worker process could run the job: {exc}")
         finally:
             with self._lock:
                 self._pids.pop(job_id, None)
