@@ -1,0 +1,101 @@
+"""Checkpoint loading and mesh -> learned frame field.
+
+Any input resolution: the mesh is resampled (isotropic remesh) to the network's
+training resolution unless it is already close to it, the network predicts a
+frame per resampled face, and each input face takes the frame of the resampled
+face closest to its barycenter, projected into its own tangent plane and
+expressed in its own local frame.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from core.field import FrameField
+from core.mesh import MeshError, TriMesh, face_frames
+from core.network import FrameFieldNet, NetworkConfig, prepare
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default.pt"
+CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
+#: inputs within this factor of the network's face count are used as they are
+RESOLUTION_TOLERANCE = 1.35
+
+
+def load_checkpoint(path: str | Path | None = None) -> tuple[FrameFieldNet, dict]:
+    """(model in eval mode, metadata: config, metrics, manifest hash, training options, path)."""
+    path = Path(path) if path else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise MeshError("checkpoint_not_found", f"Network checkpoint '{path}' does not exist.")
+    stat = path.stat()
+    return _load(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=4)
+def _load(path: str, _mtime: int, _size: int) -> tuple[FrameFieldNet, dict]:
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle/zip errors of a corrupt or foreign file
+        raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable checkpoint: {str(exc).splitlines()[0][:200]}") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise MeshError("invalid_checkpoint", f"'{path}' is not a {CHECKPOINT_FORMAT} checkpoint.")
+    try:
+        config = NetworkConfig.from_dict(ckpt["config"])
+        model = FrameFieldNet(config)
+        model.load_state_dict(ckpt["state_dict"])
+    except (KeyError, ValueError, RuntimeError, TypeError) as exc:
+        raise MeshError("invalid_checkpoint", f"'{path}' does not match the network: {str(exc).splitlines()[0][:200]}") from None
+    model.eval()
+    meta = {k: v for k, v in ckpt.items() if k != "state_dict"}
+    meta["path"] = path
+    meta["parameters"] = int(sum(p.numel() for p in model.parameters()))
+    return model, meta
+
+
+def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh itself when near the network's resolution, else an isotropic remesh to it."""
+    n = mesh.num_faces
+    if target_faces / RESOLUTION_TOLERANCE <= n <= target_faces * RESOLUTION_TOLERANCE:
+        return mesh.vertices, mesh.faces
+    from core.remesh import isotropic_remesh
+
+    try:
+        V, F = isotropic_remesh(mesh.vertices, mesh.faces, target_faces)
+    except Exception as exc:  # the remesher's failures are C++ errors of many kinds
+        raise MeshError("resample_failed", f"Could not resample the mesh to {target_faces} faces: {str(exc)[:200]}") from None
+    if len(F) == 0:
+        raise MeshError("resample_failed", f"Resampling the mesh to {target_faces} faces produced no faces.")
+    return V, F
+
+
+@torch.no_grad()
+def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World-space (u, v) per face of a mesh at the network's resolution, in mesh units."""
+    mi = prepare(vertices, faces, model.config.spiral_length)
+    out = model(mi).double().numpy() * mi.scale
+    fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
+    return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:])
+
+
+def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: np.ndarray, mesh: TriMesh) -> FrameField:
+    """Per-face world vectors on a source mesh -> a FrameField on ``mesh`` by closest point."""
+    import igl
+
+    frames = mesh.frames()
+    _, idx, _ = igl.point_mesh_squared_distance(
+        np.ascontiguousarray(frames.p), np.ascontiguousarray(src_vertices, np.float64), np.ascontiguousarray(src_faces, np.int64)
+    )
+    idx = np.asarray(idx, np.int64)
+    return FrameField.from_world(frames, u[idx], v[idx])
+
+
+def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None) -> FrameField:
+    """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt)."""
+    model, _ = load_checkpoint(checkpoint)
+    V, F = resample_for_network(mesh, model.config.target_faces)
+    u, v = predict(model, V, F)
+    if V is mesh.vertices and F is mesh.faces:
+        return FrameField.from_world(mesh.frames(), u, v)
+    return transfer(V, F, u, v, mesh)

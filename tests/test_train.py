@@ -1,0 +1,118 @@
+"""Training loop: checkpoints, logs, learning, growing datasets, torchrun/DDP."""
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from core.gt import gt_field
+from meshes import torus
+from training.samples import load_sample, manifest_hash, split_files
+from training.train import TrainOptions, train
+
+torch.set_num_threads(1)
+
+
+def write_sample(path: Path, n_major: int, n_minor: int, R: float, subject: str):
+    """A torus triangulated at one resolution with GT from a coarser quad torus of the same surface."""
+    qv, qf = torus(16, 8, R=R, quads=True)
+    tv, tf = torus(n_major, n_minor, R=R)
+    ff = gt_field(tv, tf, qv, qf)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, tri_vertices=tv.astype(np.float32), tri_faces=tf.astype(np.int32),
+             gt_local_u=ff.local_u.astype(np.float32), gt_local_v=ff.local_v.astype(np.float32),
+             gt_u=ff.u.astype(np.float32), gt_v=ff.v.astype(np.float32), subject=subject)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ds")
+    specs = {"train": [(20, 10, 2.0, "train-s0000"), (22, 11, 2.2, "train-s0001"), (18, 9, 1.8, "train-s0002")],
+             "val": [(21, 10, 2.1, "val-s0000")], "test": [(19, 10, 1.9, "test-s0000")]}
+    splits = {}
+    for split, items in specs.items():
+        splits[split] = []
+        for k, (a, b, R, subject) in enumerate(items):
+            rel = f"{split}/{subject}-p{k:02d}.npz"
+            write_sample(root / rel, a, b, R, subject)
+            splits[split].append(rel)
+    (root / "manifest.json").write_text(json.dumps({"splits": splits}))
+    return root
+
+
+def test_training_writes_checkpoints_and_logs(dataset, tmp_path):
+    out = tmp_path / "run"
+    best = train(TrainOptions(data=str(dataset), out=str(out), epochs=2, epoch_steps=3, lr=1e-3, faces_per_step=200, progress=False))
+    for name in ("best.pt", "last.pt", "log.csv", "log.json", "steps.csv", "options.json"):
+        assert (out / name).is_file(), name
+    log = json.loads((out / "log.json").read_text())
+    assert [r["epoch"] for r in log] == [1, 2] and log[-1]["step"] == 6
+    assert (out / "log.csv").read_text().count("\n") == 3
+    ckpt = torch.load(out / "best.pt", weights_only=True)
+    assert ckpt["manifest_sha256"] == hashlib.sha256((dataset / "manifest.json").read_bytes()).hexdigest()
+    assert ckpt["config"]["vertex_widths"] == [16, 64, 128]
+    assert ckpt["metrics"]["mean_angle_deg"] == pytest.approx(best["mean_angle_deg"])
+    assert set(ckpt["state_dict"]) and all(isinstance(v, torch.Tensor) for v in ckpt["state_dict"].values())
+    assert log[0]["lr"] == pytest.approx(1e-3 * 0.95)
+
+
+def test_training_learns(dataset, tmp_path):
+    log_dir = tmp_path / "learn"
+    train(TrainOptions(data=str(dataset), out=str(log_dir), epochs=3, epoch_steps=25, lr=2e-3, lr_decay=1.0, faces_per_step=400, progress=False))
+    log = json.loads((log_dir / "log.json").read_text())
+    assert log[-1]["train_loss"] < 0.8 * log[0]["train_loss"]
+    assert log[-1]["val_loss"] < log[0]["val_loss"]
+
+
+def test_ablation_and_init(dataset, tmp_path):
+    a = tmp_path / "a"
+    train(TrainOptions(data=str(dataset), out=str(a), epochs=1, epoch_steps=2, lr=1e-3, faces_per_step=100, no_global=True, progress=False))
+    ckpt = torch.load(a / "last.pt", weights_only=True)
+    assert ckpt["config"]["use_global"] is False and not any(k.startswith("global_net") for k in ckpt["state_dict"])
+    b = tmp_path / "b"
+    train(TrainOptions(data=str(dataset), out=str(b), epochs=1, epoch_steps=1, lr=0.0, faces_per_step=100, no_global=True,
+                       init=str(a / "last.pt"), progress=False))
+    after = torch.load(b / "last.pt", weights_only=True)["state_dict"]
+    assert all(torch.equal(after[k], v) for k, v in ckpt["state_dict"].items())
+
+
+def test_targets_are_normalised_local_gt(dataset):
+    path = split_files(dataset, "train")[0]
+    s = load_sample(path, 20)
+    with np.load(path) as z:
+        expected = np.concatenate([z["gt_local_u"], z["gt_local_v"]], 1) / s.mesh.scale
+    assert np.allclose(s.target.numpy(), expected, atol=1e-6)
+
+
+def test_growing_dataset_without_manifest(dataset, tmp_path):
+    from training.train import _split_for_training
+
+    grow = tmp_path / "grow"
+    for f in split_files(dataset, "train"):
+        (grow / "train").mkdir(parents=True, exist_ok=True)
+        (grow / "train" / f.name).write_bytes(f.read_bytes())
+    (grow / "train" / "train-s0009-p00.tmp123.npz").write_bytes(b"half written")
+    assert len(split_files(grow, "train")) == 3 and split_files(grow, "val") == []
+    assert manifest_hash(grow).startswith("files:")
+    tr, va = _split_for_training(str(grow))
+    assert [f.name for f in va] == ["train-s0002-p02.npz"] and len(tr) == 2
+
+
+@pytest.mark.slow
+def test_torchrun_trains_with_ddp_on_cpu(dataset, tmp_path):
+    out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "core.cli",
+           "train", "--data", str(dataset), "--out", str(out), "--epochs", "1", "--epoch-steps", "2", "--lr", "1e-3",
+           "--faces-per-step", "100", "--no-progress"]
+    proc = subprocess.run(cmd, cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads((out / "options.json").read_text())["world_size"] == 2
+    log = json.loads((out / "log.json").read_text())
+    assert log[-1]["step"] == 2
+    torch.load(out / "best.pt", weights_only=True)

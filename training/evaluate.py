@@ -1,0 +1,130 @@
+"""`quadfield evaluate`: Table-1 metrics of the learned field and the curvature baseline.
+
+Both fields are computed on the same faces of every sample of a split (the learned
+one through :func:`core.infer.learned_field`, the path users take) and compared to
+the sample's ground truth with :func:`core.field.matched_errors`; errors are pooled
+over all faces. Writes metrics.json, metrics.md and angle_cdf.png (paper Fig. 10).
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from core.field import matched_errors, summarize_errors
+from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint
+from core.mesh import TriMesh
+from training.samples import manifest_hash, split_files
+
+#: paper Table 1 (Dielen et al. 2021, DFAUST test set), for reference beside ours
+PAPER_ROWS = {
+    "paper: learned (vM + rel)": {"mean_angle_deg": 5.73, "pct_below_4_35": 50.0, "pct_below_10_97": 90.0},
+    "paper: curvature baseline": {"pct_below_4_35": 17.0},
+}
+METHODS = ("learned", "curvature")
+
+
+def _load(path: Path) -> tuple[TriMesh, np.ndarray, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        mesh = TriMesh(np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64))
+        return mesh, np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64)
+
+
+def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
+             limit: int | None = None, baseline: bool = True, threads: int = 2) -> dict:
+    torch.set_num_threads(max(1, threads))
+    checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
+    _, meta = load_checkpoint(checkpoint)
+    files = split_files(data, split)[:limit] if limit else split_files(data, split)
+    if not files:
+        raise FileNotFoundError(f"the '{split}' split of {data} has no samples")
+    methods = METHODS if baseline else METHODS[:1]
+    if baseline:
+        from core.curvature import curvature_field
+    pooled: dict[str, dict[str, list]] = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in methods}
+    seconds = {m: 0.0 for m in methods}
+    per_sample = []
+    for path in files:
+        mesh, gu, gv = _load(path)
+        row = {"sample": path.name, "faces": mesh.num_faces}
+        for method in methods:
+            t = time.perf_counter()
+            ff = learned_field(mesh, checkpoint) if method == "learned" else curvature_field(mesh)
+            seconds[method] += time.perf_counter() - t
+            err = matched_errors(ff.u, ff.v, gu, gv)
+            for k in pooled[method]:
+                pooled[method][k].append(err[k])
+            row[method] = summarize_errors(err)
+        per_sample.append(row)
+    summary = {m: summarize_errors({k: np.concatenate(v) for k, v in pooled[m].items()}) for m in methods}
+    for m in methods:
+        summary[m]["seconds_per_mesh"] = seconds[m] / len(files)
+    result = {
+        "checkpoint": str(checkpoint),
+        "checkpoint_manifest_sha256": meta.get("manifest_sha256"),
+        "data": str(data),
+        "data_manifest_sha256": manifest_hash(data),
+        "split": split,
+        "samples": len(files),
+        "faces": int(sum(r["faces"] for r in per_sample)),
+        "subjects": sorted({_subject(p) for p in files}),
+        "summary": summary,
+        "per_sample": per_sample,
+    }
+    if baseline:
+        result["share_below_4_35_vs_baseline"] = summary["learned"]["pct_below_4_35"] / max(summary["curvature"]["pct_below_4_35"], 1e-9)
+    result["markdown"] = markdown_table(summary, len(files), result["faces"], split)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(result, indent=2))
+    (out / "metrics.md").write_text(result["markdown"] + "\n")
+    plot_cdf({m: np.concatenate(pooled[m]["angle_deg"]) for m in methods}, out / "angle_cdf.png")
+    return result
+
+
+def _subject(path: Path) -> str:
+    with np.load(path, allow_pickle=False) as z:
+        return str(z["subject"]) if "subject" in z.files else ""
+
+
+def markdown_table(summary: dict, samples: int, faces: int, split: str) -> str:
+    lines = [
+        f"Split `{split}`: {samples} meshes, {faces} faces (errors pooled over faces).",
+        "",
+        "| method | angle error (°) mean ± std | median (°) | < 4.35° | < 10.97° | rel. size error | abs. size error | s / mesh |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for m, s in summary.items():
+        lines.append(
+            f"| {m} | {s['mean_angle_deg']:.2f} ± {s['std_angle_deg']:.2f} | {s['median_angle_deg']:.2f} | "
+            f"{s['pct_below_4_35']:.1f}% | {s['pct_below_10_97']:.1f}% | {s['mean_rel_size']:.3f} | {s['mean_abs_size']:.4f} | "
+            f"{s['seconds_per_mesh']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def plot_cdf(angles: dict[str, np.ndarray], path: Path) -> None:
+    """Cumulative share of faces below each angle error, one curve per method (paper Fig. 10)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    grid = np.linspace(0, 45, 451)
+    for name, a in angles.items():
+        ax.plot(grid, 100.0 * np.searchsorted(np.sort(a), grid, side="right") / len(a), label=name)
+    for mark in (4.35, 10.97):
+        ax.axvline(mark, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("angle error (degrees)")
+    ax.set_ylabel("faces below (%)")
+    ax.set_xlim(0, 45)
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,236 @@
+"""Training loop: Adam, one mesh per step with a random subset of its triangles.
+
+Per epoch every training mesh is visited once in random order; the learning rate
+decays by ``lr_decay`` per epoch; after each epoch the validation split is
+evaluated on all faces and the checkpoint with the lowest validation mean angle
+error is kept (``best.pt``; ``last.pt`` is the latest). Losses go to ``log.csv``
+(per epoch), ``steps.csv`` (running train loss) and ``log.json``.
+
+Under ``torchrun`` (WORLD_SIZE set) the model is wrapped in DistributedDataParallel
+(NCCL on GPUs, gloo on CPU) and each process takes its share of the meshes; only
+rank 0 validates and writes files. Otherwise it is a plain single process.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm import tqdm
+
+from core.field import matched_errors, summarize_errors
+from core.network import FrameFieldNet, named_config, num_parameters
+from training.losses import FrameLoss
+from training.samples import SampleCache, augment, manifest_hash, split_files
+
+CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
+
+
+@dataclass
+class TrainOptions:
+    data: str
+    out: str = "runs/default"
+    config: str = "small"
+    epochs: int = 20
+    loss: str = "vm-rel"
+    kappa: float = 1.0
+    size_weight: float = 1.0
+    lr: float = 6.25e-5
+    lr_decay: float = 0.95
+    faces_per_step: int = 3000
+    rotate_degrees: float = 0.0
+    no_global: bool = False
+    no_local: bool = False
+    init: str | None = None
+    max_train: int | None = None
+    max_steps: int | None = None
+    epoch_steps: int | None = None
+    threads: int = 1
+    seed: int = 0
+    progress: bool = True
+    extra: dict = field(default_factory=dict)
+
+
+def _dist_env() -> tuple[int, int, torch.device]:
+    """(rank, world size, device); initialises the process group under torchrun."""
+    if "WORLD_SIZE" not in os.environ or int(os.environ["WORLD_SIZE"]) <= 1:
+        return 0, 1, torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    use_cuda = torch.cuda.is_available()
+    dist.init_process_group(backend="nccl" if use_cuda else "gloo")
+    rank = dist.get_rank()
+    if use_cuda:
+        local = int(os.environ.get("LOCAL_RANK", 0))
+        torch.cuda.set_device(local)
+        return rank, dist.get_world_size(), torch.device("cuda", local)
+    return rank, dist.get_world_size(), torch.device("cpu")
+
+
+def save_checkpoint(path: Path, model: FrameFieldNet, metrics: dict, data_hash: str, options: TrainOptions, epoch: int, step: int) -> None:
+    """Config, weights, manifest hash and metrics; plain types and tensors only (weights_only loads)."""
+    state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+    opts = {k: v for k, v in asdict(options).items() if k != "extra"}
+    torch.save(
+        {
+            "format": CHECKPOINT_FORMAT,
+            "config": model.config.to_dict(),
+            "state_dict": state,
+            "manifest_sha256": data_hash,
+            "metrics": {k: float(v) for k, v in metrics.items()},
+            "train_options": opts,
+            "epoch": int(epoch),
+            "step": int(step),
+        },
+        path,
+    )
+
+
+@torch.no_grad()
+def validate(model: FrameFieldNet, files: list[Path], cache: SampleCache, loss_fn: FrameLoss, device) -> dict:
+    """Loss and Table-1 angle metrics over all faces of the given samples."""
+    model.eval()
+    losses, errs = [], {"angle_deg": [], "rel_size": [], "abs_size": []}
+    for path in files:
+        s = cache.get(path)
+        pred = model(s.mesh.to(device)).cpu()
+        losses.append(float(loss_fn(pred, s.target)))
+        e = matched_errors(pred[:, :2].double().numpy(), pred[:, 2:].double().numpy(), s.target[:, :2].double().numpy(), s.target[:, 2:].double().numpy())
+        for k in errs:
+            errs[k].append(e[k])
+    model.train()
+    summary = summarize_errors({k: np.concatenate(v) for k, v in errs.items()})
+    summary["loss"] = float(np.mean(losses))
+    return summary
+
+
+def train(options: TrainOptions) -> dict:
+    """Run training; returns the best validation metrics (rank 0) and writes the run folder."""
+    torch.set_num_threads(max(1, options.threads))
+    rank, world, device = _dist_env()
+    torch.manual_seed(options.seed + rank)
+    gen = torch.Generator().manual_seed(options.seed + rank)
+    rng = np.random.default_rng(options.seed + rank)
+
+    overrides = {}
+    if options.no_global:
+        overrides["use_global"] = False
+    if options.no_local:
+        overrides["use_local"] = False
+    config = named_config(options.config, **overrides)
+    model = FrameFieldNet(config)
+    if options.init:
+        ckpt = torch.load(options.init, map_location="cpu", weights_only=True)
+        model.load_state_dict(ckpt["state_dict"])
+    model.to(device)
+    net = model
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        net = DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    loss_fn = FrameLoss.named(options.loss, options.kappa, options.size_weight)
+    opt = torch.optim.Adam(model.parameters(), lr=options.lr, betas=(0.9, 0.999))
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=options.lr_decay)
+    cache = SampleCache(config.spiral_length)
+
+    out = Path(options.out)
+    is_main = rank == 0
+    if is_main:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "options.json").write_text(json.dumps({**asdict(options), "network": config.to_dict(), "parameters": num_parameters(model), "world_size": world}, indent=2))
+    log: list[dict] = []
+    best = {"mean_angle_deg": math.inf}
+    best_val_files: list[Path] = []
+    step = 0
+    started = time.time()
+    steps_csv = open(out / "steps.csv", "a", newline="") if is_main else None
+    if steps_csv is not None and steps_csv.tell() == 0:
+        steps_csv.write("step,epoch,loss,seconds\n")
+    try:
+        for epoch in range(1, options.epochs + 1):
+            # re-read the manifest each epoch: the dataset may still be growing
+            train_files, val_files = _split_for_training(options.data)
+            if options.max_train:
+                train_files = train_files[: options.max_train]
+            if not train_files:
+                raise FileNotFoundError(f"no training samples found under {options.data}")
+            order = rng.permutation(len(train_files))
+            if options.epoch_steps:
+                reps = -(-options.epoch_steps * world // len(order))
+                order = np.concatenate([rng.permutation(len(train_files)) for _ in range(reps)])[: options.epoch_steps * world]
+            if world > 1:
+                # equal share per process so every rank takes the same number of steps
+                per = len(order) // world
+                order = order[rank * per : (rank + 1) * per]
+            running, count = 0.0, 0
+            bar = tqdm(order, desc=f"epoch {epoch}", disable=not (options.progress and is_main), leave=False)
+            for idx in bar:
+                s = cache.get(train_files[idx])
+                mesh = augment(s, options.rotate_degrees, gen).to(device)
+                ids = torch.randperm(s.mesh.num_faces, generator=gen)[: options.faces_per_step]
+                pred = net(mesh, ids.to(device))
+                loss = loss_fn(pred, s.target[ids].to(device))
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                step += 1
+                running += float(loss.detach())
+                count += 1
+                if is_main and step % 20 == 0:
+                    bar.set_postfix(loss=f"{running / count:.4f}")
+                    steps_csv.write(f"{step},{epoch},{running / count:.6f},{time.time() - started:.1f}\n")
+                    steps_csv.flush()
+                if options.max_steps and step >= options.max_steps:
+                    break
+            sched.step()
+            if not is_main:
+                continue
+            metrics = validate(model, val_files, cache, loss_fn, device) if val_files else {}
+            if val_files != best_val_files:
+                # a new validation set (the dataset grew): earlier scores are not comparable
+                best, best_val_files = {"mean_angle_deg": math.inf}, val_files
+            record = {"epoch": epoch, "step": step, "train_loss": running / max(count, 1), "lr": opt.param_groups[0]["lr"],
+                      "seconds": round(time.time() - started, 1), "train_samples": len(train_files), "val_samples": len(val_files),
+                      **{f"val_{k}": v for k, v in metrics.items()}}
+            log.append(record)
+            _write_logs(out, log)
+            data_hash = manifest_hash(options.data)
+            save_checkpoint(out / "last.pt", model, metrics, data_hash, options, epoch, step)
+            if metrics and metrics["mean_angle_deg"] < best["mean_angle_deg"]:
+                best = {**metrics, "epoch": epoch, "step": step}
+                save_checkpoint(out / "best.pt", model, metrics, data_hash, options, epoch, step)
+            print(json.dumps(record), flush=True)
+            if options.max_steps and step >= options.max_steps:
+                break
+    finally:
+        if steps_csv is not None:
+            steps_csv.close()
+        if world > 1:
+            dist.destroy_process_group()
+    return best
+
+
+def _split_for_training(data: str) -> tuple[list[Path], list[Path]]:
+    """(train, val) files; while the val split is still empty, the last training subject is held out."""
+    train_files, val_files = split_files(data, "train"), split_files(data, "val")
+    if val_files or len(train_files) < 2:
+        return train_files, val_files
+    last = train_files[-1].name.rsplit("-p", 1)[0]
+    held = [f for f in train_files if f.name.rsplit("-p", 1)[0] == last]
+    if len(held) == len(train_files):
+        return train_files, []
+    return [f for f in train_files if f not in held], held
+
+
+def _write_logs(out: Path, log: list[dict]) -> None:
+    (out / "log.json").write_text(json.dumps(log, indent=2))
+    keys = list(dict.fromkeys(k for r in log for k in r))
+    with open(out / "log.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(log)

@@ -1,0 +1,68 @@
+"""`quadfield train` and `quadfield evaluate` (registered through the quadfield.commands entry points)."""
+from __future__ import annotations
+
+import argparse
+import json
+
+from training.losses import LOSS_NAMES
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from core.network import CONFIGS
+
+    p = sub.add_parser("train", help="train the frame-field network on a dataset built by `quadfield dataset`")
+    p.add_argument("--data", required=True, help="dataset directory with manifest.json")
+    p.add_argument("--config", choices=sorted(CONFIGS), default="small")
+    p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--loss", choices=LOSS_NAMES, default="vm-rel")
+    p.add_argument("--out", default="runs/default", help="run folder (checkpoints best.pt/last.pt, logs)")
+    p.add_argument("--lr", type=float, default=6.25e-5, help="Adam learning rate (paper: 6.25e-5; 1e-3 converges at CPU budgets)")
+    p.add_argument("--lr-decay", type=float, default=0.95, help="learning-rate factor per epoch")
+    p.add_argument("--kappa", type=float, default=1.0, help="von Mises concentration")
+    p.add_argument("--size-weight", type=float, default=1.0, help="weight of the size term")
+    p.add_argument("--faces-per-step", type=int, default=3000, help="random triangles per mesh and step")
+    p.add_argument("--rotate", type=float, default=0.0, help="augmentation: random rotation up to this many degrees")
+    p.add_argument("--no-global", action="store_true", help="ablation: drop the PointNet branch")
+    p.add_argument("--no-local", action="store_true", help="ablation: drop the SpiralNet branch")
+    p.add_argument("--init", default=None, help="start from this checkpoint's weights")
+    p.add_argument("--max-train", type=int, default=None, help="use at most this many training meshes")
+    p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
+    p.add_argument("--epoch-steps", type=int, default=None, help="steps per epoch (default: one pass over the training meshes)")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (more than 1 is much slower on a busy machine)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="Table-1 metrics of a checkpoint and the curvature baseline on a split")
+    p.add_argument("--checkpoint", default=None, help="checkpoint (default models/default.pt)")
+    p.add_argument("--data", required=True, help="dataset directory with manifest.json")
+    p.add_argument("--split", choices=["train", "val", "test"], default="test")
+    p.add_argument("--out", required=True, help="output folder for metrics.json, metrics.md, angle_cdf.png")
+    p.add_argument("--limit", type=int, default=None, help="evaluate at most this many samples")
+    p.add_argument("--no-baseline", action="store_true", help="skip the curvature baseline")
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.set_defaults(func=_cmd_evaluate)
+
+
+def _cmd_train(args) -> int:
+    from training.train import TrainOptions, train
+
+    options = TrainOptions(
+        data=args.data, out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
+        size_weight=args.size_weight, lr=args.lr, lr_decay=args.lr_decay, faces_per_step=args.faces_per_step,
+        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, init=args.init,
+        max_train=args.max_train, max_steps=args.max_steps, epoch_steps=args.epoch_steps, threads=args.threads, seed=args.seed,
+        progress=not args.no_progress,
+    )
+    best = train(options)
+    print(json.dumps({"best": best}))
+    return 0
+
+
+def _cmd_evaluate(args) -> int:
+    from training.evaluate import evaluate
+
+    result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
+                      baseline=not args.no_baseline, threads=args.threads)
+    print(result["markdown"])
+    return 0
