@@ -86,6 +86,39 @@ def star_uv(sectors: int, n: int, N: int):
     return V[first], inverse.reshape(-1)[F], np.concatenate(uv)
 
 
+def l_shape(seed: int):
+    """[0,4]² without [2,4]x[2,4], irregularly triangulated, with uv = xy (a concave corner)."""
+    rng = np.random.default_rng(seed)
+    corners = np.array([[0, 0], [4, 0], [4, 2], [2, 2], [2, 4], [0, 4], [0, 0]], float)
+    boundary = np.concatenate([np.linspace(a, b, int(np.abs(b - a).sum() * 4) + 1)[:-1] for a, b in zip(corners[:-1], corners[1:])])
+    inner = rng.uniform(0.05, 3.95, (400, 2))
+    inner = inner[((inner < 1.95).any(1)) & (inner < 3.95).all(1)][:120]
+    pts = np.concatenate([boundary, inner])
+    tri = Delaunay(pts).simplices.astype(np.int64)
+    keep = ~((pts[tri].mean(1) > 2.0).all(1))
+    tri = tri[keep]
+    _orient_ccw(pts, tri)
+    used, tri = np.unique(tri, return_inverse=True)
+    V = np.c_[pts[used], np.zeros(len(used))]
+    return V, tri.reshape(-1, 3), V[tri.reshape(-1, 3)][:, :, :2].copy()
+
+
+def cylinder_uv(n_around: int, n_up: int, periods: int, height_units: int):
+    """Open tube of radius 1, height 2, cut along one generator: the seam is a translation."""
+    i, j = np.meshgrid(np.arange(n_around), np.arange(n_up + 1), indexing="ij")
+    phi = 2 * np.pi * i / n_around
+    V = np.stack([np.cos(phi), np.sin(phi), 2.0 * j / n_up], -1).reshape(-1, 3)
+    idx = lambda a, b: (a % n_around) * (n_up + 1) + b
+    a, b = np.meshgrid(np.arange(n_around), np.arange(n_up), indexing="ij")
+    Q = np.stack([idx(a, b), idx(a + 1, b), idx(a + 1, b + 1), idx(a, b + 1)], -1).reshape(-1, 4)
+    A = np.stack([a, a + 1, a + 1, a], -1).reshape(-1, 4).astype(float)  # unwrapped column per corner
+    B = np.stack([b, b, b + 1, b + 1], -1).reshape(-1, 4).astype(float)
+    F = np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]])
+    s = np.concatenate([A[:, [0, 1, 2]], A[:, [0, 2, 3]]]) * periods / n_around
+    t = np.concatenate([B[:, [0, 1, 2]], B[:, [0, 2, 3]]]) * height_units / n_up
+    return V, F, np.stack([s, t], -1)
+
+
 def scramble(uv: np.ndarray, seed: int) -> np.ndarray:
     """Give every triangle its own chart: a random quarter turn plus integer translation."""
     rng = np.random.default_rng(seed)
@@ -153,6 +186,30 @@ def test_torus_with_cut_is_closed_and_regular(periods):
     assert res.report["cut_edges"] > 0 and res.report["transitions_over_tolerance"] == 0
     assert normals_agree(res, V, F)
     assert on_surface(res, V, F)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_concave_boundary_corner(seed):
+    V, F, uv = l_shape(seed)
+    for u in (uv, scramble(uv, seed)):
+        res = extract_quads(V, F, u)
+        topo = check_valid(res, closed=False)
+        assert len(res.quads) == 12 and len(res.vertices) == 21 and topo["euler_characteristic"] == 1
+        concave = np.argmin(np.linalg.norm(res.vertices - [2, 2, 0], axis=1))
+        assert np.bincount(res.quads.ravel())[concave] == 3  # three quads meet at the 270° corner
+        irr = irregular_vertices(res.quads, len(res.vertices))  # a boundary vertex of valence 4
+        assert list(irr) == [4] and irr[4].tolist() == [concave]
+
+
+@pytest.mark.parametrize("periods,height", [(8, 3), (13, 5)])
+def test_cylinder_with_cut_and_two_boundaries(periods, height):
+    V, F, uv = cylinder_uv(40, 10, periods, height)
+    res = extract_quads(V, F, uv)
+    topo = check_valid(res, closed=False)
+    assert len(res.quads) == periods * height and topo["euler_characteristic"] == 0
+    assert topo["boundary_edges"] == 2 * periods
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
+    assert on_surface(res, V, F) and normals_agree(res, V, F)
 
 
 def test_grid_points_on_mesh_vertices_and_edges_are_found_once():
