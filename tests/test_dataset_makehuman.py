@@ -51,6 +51,10 @@ def test_shape_sliders_change_the_body(model):
     heavy = model.shaped_vertices(dict(NEUTRAL, weight=1.0))[model.body_index]
     thin = model.shaped_vertices(dict(NEUTRAL, weight=0.0))[model.body_index]
     assert _volume(heavy, model.body_quads) > 1.2 * _volume(thin, model.body_quads)
+    woman = dict(NEUTRAL, gender=0.0)
+    big = model.shaped_vertices(dict(woman, breast_size=1.0))[model.body_index]
+    flat = model.shaped_vertices(dict(woman, breast_size=0.0))[model.body_index]
+    assert big[:, 2].max() > flat[:, 2].max() - 1.0 and np.abs(big - flat).max() > 0.3
 
 
 def _volume(V, quads):

@@ -102,6 +102,8 @@ def sample_shape(model: MakeHuman, spec: SampleSpec) -> dict:
             "weight": float(rng.uniform()),
             "height": float(rng.uniform()),
             "proportions": float(rng.uniform()),
+            "breast_size": float(rng.uniform()),
+            "breast_firmness": float(rng.uniform()),
         }
         if spec.split in HELD_OUT:
             for k, (lo, hi) in HELD_OUT[spec.split].items():

@@ -32,6 +32,8 @@ from core.quadmesh import polygons_to_quads
 AGE_KNOTS = (("baby", 0.0), ("child", 0.1875), ("young", 0.5), ("old", 1.0))
 THREE_KNOTS_MUSCLE = (("minmuscle", 0.0), ("averagemuscle", 0.5), ("maxmuscle", 1.0))
 THREE_KNOTS_WEIGHT = (("minweight", 0.0), ("averageweight", 0.5), ("maxweight", 1.0))
+THREE_KNOTS_CUP = (("mincup", 0.0), ("averagecup", 0.5), ("maxcup", 1.0))
+THREE_KNOTS_FIRMNESS = (("minfirmness", 0.0), ("averagefirmness", 0.5), ("maxfirmness", 1.0))
 ETHNICS = ("african", "asian", "caucasian")
 DETAIL_GROUPS = ("armslegs", "torso", "hip", "stomach", "buttocks", "pelvis", "neck", "head", "breast")
 
@@ -312,9 +314,15 @@ class MakeHuman:
                         add(f"macrodetails/universal-{key}.target", base_w)
                         for hn, hw in signed_pair(shape["height"], "minheight", "maxheight").items():
                             add(f"macrodetails/height/{key}-{hn}.target", base_w * hw)
-                        if an != "baby":  # MakeHuman has no proportion targets for babies
-                            for pn, pw in signed_pair(shape["proportions"], "uncommonproportions", "idealproportions").items():
-                                add(f"macrodetails/proportions/{key}-{pn}.target", base_w * pw)
+                        if an == "baby":  # MakeHuman has no proportion or breast targets for babies
+                            continue
+                        for pn, pw in signed_pair(shape["proportions"], "uncommonproportions", "idealproportions").items():
+                            add(f"macrodetails/proportions/{key}-{pn}.target", base_w * pw)
+                        if gn == "female":
+                            for cn, cw in knot_weights(shape.get("breast_size", 0.5), THREE_KNOTS_CUP).items():
+                                for fn, fw in knot_weights(shape.get("breast_firmness", 0.5), THREE_KNOTS_FIRMNESS).items():
+                                    if (cn, fn) != ("averagecup", "averagefirmness"):  # the neutral breast has no target
+                                        add(f"breast/{key}-{cn}-{fn}.target", base_w * cw * fw)
         by_name = {d.name: d for d in self.details}
         for name, s in shape.get("details", {}).items():
             d = by_name[name]
