@@ -54,7 +54,8 @@ def test_shape_sliders_change_the_body(model):
     woman = dict(NEUTRAL, gender=0.0)
     big = model.shaped_vertices(dict(woman, breast_size=1.0))[model.body_index]
     flat = model.shaped_vertices(dict(woman, breast_size=0.0))[model.body_index]
-    assert big[:, 2].max() > flat[:, 2].max() - 1.0 and np.abs(big - flat).max() > 0.3
+    chest = lambda V: V[(V[:, 1] > 2) & (V[:, 1] < 6), 2].max()  # frontmost point of the torso
+    assert chest(big) > chest(flat) + 0.3
 
 
 def _volume(V, quads):
