@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,43 +25,28 @@ class ModelState:
             from core.infer import load_checkpoint
 
             started = time.perf_counter()
-            load_checkpoint(str(path))  # proves the network can be built from it
+            _, meta = load_checkpoint(str(path))
             load_s = time.perf_counter() - started
         except Exception as exc:  # a broken or incompatible file must not stop the service
-            return cls(path, reason=f"The checkpoint at {path} could not be loaded: {type(exc).__name__}: {str(exc)[:300]}")
-        meta = {
-            "path": str(path),
-            "bytes": path.stat().st_size,
-            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-            "load_seconds": round(load_s, 3),
-        }
-        meta.update(_checkpoint_metadata(path))
+            reason = getattr(exc, "detail", None) or f"{type(exc).__name__}: {str(exc)[:300]}"
+            return cls(path, reason=f"The checkpoint at {path} could not be loaded: {reason}")
+        metadata = {"path": str(path), "bytes": path.stat().st_size,
+                    "sha256": hashlib.sha256(path.read_bytes()).hexdigest(), "load_seconds": round(load_s, 3)}
+        metadata.update(_jsonable_items(meta, skip={"path"}))
         card = path.with_suffix(".json")
         if card.is_file():
-            import json
-
             try:
-                meta["card"] = json.loads(card.read_text())
+                metadata["card"] = json.loads(card.read_text())
             except ValueError:
                 pass
-        return cls(path, ready=True, metadata=meta)
+        return cls(path, ready=True, metadata=metadata)
 
 
-def _checkpoint_metadata(path: Path) -> dict:
-    """The checkpoint's own description (format, config, metrics, data hash, epoch): everything but the weights."""
-    import json
-
-    import torch
-
-    try:
-        raw = torch.load(str(path), map_location="cpu", weights_only=True)
-    except Exception:  # loadable by core.infer but not a plain dict: no extra description
-        return {}
-    if not isinstance(raw, dict):
-        return {}
+def _jsonable_items(meta: dict, skip: set[str]) -> dict:
+    """The checkpoint's description (format, config, metrics, data hash, epoch) minus anything not JSON."""
     out = {}
-    for key, value in raw.items():
-        if key in ("state_dict", "optimizer"):
+    for key, value in (meta or {}).items():
+        if key in skip:
             continue
         try:
             json.dumps(value)

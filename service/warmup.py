@@ -32,3 +32,19 @@ def warm_up() -> bool:
 
 
 WARMED = warm_up()
+
+
+def _load_checkpoint() -> None:
+    """Load the configured checkpoint here too, so job processes find it in core.infer's cache."""
+    try:
+        from core.infer import load_checkpoint
+        from service.settings import get_settings
+
+        path = get_settings().checkpoint
+        if path.is_file():
+            load_checkpoint(str(path))
+    except Exception:
+        pass
+
+
+_load_checkpoint()
