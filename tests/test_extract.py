@@ -372,6 +372,8 @@ def test_bad_input_raises_mesh_error():
     bad[0, 0, 0] = np.nan
     with pytest.raises(MeshError):
         extract_quads(V, F, bad)
+    with pytest.raises(MeshError, match="integer points"):
+        extract_quads(V, F, uv * 1e5)
     flipped = F.copy()
     flipped[0] = flipped[0, ::-1]
     with pytest.raises(MeshError, match="oriented"):

@@ -35,6 +35,8 @@ EPS = 1e-10
 AREA_TOL = 1e-12
 #: transition residuals above this are reported
 RESIDUAL_TOL = 1e-6
+#: most integer points the triangles' uv bounding boxes may hold (time and memory bound)
+MAX_BOX_POINTS = 100_000_000
 
 _COS = np.array([1, 0, -1, 0])
 _SIN = np.array([0, 1, 0, -1])
@@ -143,6 +145,14 @@ def _check_input(vertices, faces, uv) -> tuple[np.ndarray, np.ndarray, np.ndarra
         raise MeshError("bad_index", "A triangle refers to a vertex that does not exist.")
     if not (np.isfinite(V).all() and np.isfinite(UV).all()):
         raise MeshError("not_finite", "The vertices or the parametrization contain NaN or infinite values.")
+    extent = np.floor(UV.max(1)) - np.ceil(UV.min(1)) + 1
+    box_points = float(np.clip(extent, 0, None).prod(1).sum())
+    if box_points > MAX_BOX_POINTS:
+        raise MeshError(
+            "too_many_quads",
+            f"The parametrization's triangles span about {box_points:.3g} integer points (limit {MAX_BOX_POINTS:.0e}); "
+            "use a larger target edge length.",
+        )
     return V, F, UV
 
 
