@@ -24,6 +24,10 @@ def _job(ctx: ServiceContext, job_id: str) -> dict:
     return row
 
 
+def _gone(job_id: str) -> ApiError:
+    return ApiError(404, "job_not_found", f"The results of job '{job_id}' have expired.")
+
+
 def _succeeded(ctx: ServiceContext, job_id: str) -> dict:
     row = _job(ctx, job_id)
     if row["status"] == "failed":
@@ -61,7 +65,10 @@ def status(job_id: str, ctx: ServiceContext = Depends(get_ctx)) -> Job:
 )
 def field(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
     _succeeded(ctx, job_id)
-    return FileResponse(ctx.store.job_dir(job_id) / "field.json", media_type="application/json")
+    path = ctx.store.job_dir(job_id) / "field.json"
+    if not path.is_file():
+        raise _gone(job_id)
+    return FileResponse(path, media_type="application/json")
 
 
 @router.get(
@@ -72,7 +79,10 @@ def field(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
 )
 def quadmesh(job_id: str, output_format: OutputFormat = Query("obj", alias="format"), ctx: ServiceContext = Depends(get_ctx)):
     _succeeded(ctx, job_id)
-    vertices, quads = pipeline.read_quadmesh(ctx.store.job_dir(job_id))
+    try:
+        vertices, quads = pipeline.read_quadmesh(ctx.store.job_dir(job_id))
+    except FileNotFoundError:
+        raise _gone(job_id) from None
     return Response(
         export(vertices, quads, output_format), media_type=MEDIA_TYPES[output_format],
         headers={"Content-Disposition": f'attachment; filename="{job_id}.{output_format}"'},
