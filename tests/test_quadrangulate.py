@@ -60,8 +60,9 @@ def test_torus_principal_field_gives_regular_closed_quads(torus_case):
     assert topo["euler_characteristic"] == 0
     assert result.report["singularities"] == []
     assert result.report["flipped_triangles"] == 0
-    # the field's lengths are the torus grid's edge lengths: 48 x 24 quads
-    assert abs(len(result.quads) - 48 * 24) <= 0.02 * 48 * 24
+    # the field's lengths are the torus grid's edge lengths: 48 x 24 quads (the alignment-weighted
+    # energy may trade one loop of quads around the torus for straighter iso-lines)
+    assert abs(len(result.quads) - 48 * 24) <= 0.03 * 48 * 24
 
 
 def test_torus_curvature_field_gives_regular_quads():

@@ -1,4 +1,4 @@
-"""The least-squares operator of Σ_f w_f area_f ‖∇(s,t)_f − J_f‖² on per-wedge (s,t)."""
+"""The parametrization energy on per-wedge (s,t): P1 gradients measured in each face's target frame."""
 from __future__ import annotations
 
 import numpy as np
@@ -24,24 +24,35 @@ def basis_gradients(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return grads, 0.5 * double_area
 
 
-def wedge_normal_equations(grads: np.ndarray, area: np.ndarray, wedge_of_corner: np.ndarray, num_wedges: int, jac: np.ndarray, weight: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-    """Normal equations (M, r) of the energy on interleaved per-wedge (s, t): E = zᵀMz − 2rᵀz + c.
+def wedge_normal_equations(
+    grads: np.ndarray, area: np.ndarray, wedge_of_corner: np.ndarray, num_wedges: int, frames: np.ndarray, weight: np.ndarray, align_weight: np.ndarray
+) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Normal equations (M, r) on interleaved per-wedge (s, t): E = zᵀMz − 2rᵀz + const.
 
-    M is the weighted P1 stiffness matrix, the same for s and t (so it is assembled once per
-    corner pair and repeated for both coordinates); r_w = Σ_f w_f area_f (∇B_w · J_f rows).
+    Measured in each face's target frame (u, v) = columns of ``frames``: the size terms
+    (∇s·u − 1)² + (∇t·v − 1)² and, weighted by ``align_weight``, the alignment terms
+    (∇s·v)² + (∇t·u)² (an iso-line of s must run along v, of t along u; per face), times
+    w_f · area_f / |det(u, v)|. With weight 1 and an orthonormal frame this is
+    area ‖∇(s,t) − J‖²; a larger alignment weight lets sizes absorb the field's curl first.
     """
-    wa = area * weight
-    k = np.einsum("fia,fja->fij", grads, grads) * wa[:, None, None]  # (m,3,3)
+    u, v = frames[:, :, 0], frames[:, :, 1]
+    c = weight * area / np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+    gu = np.einsum("fia,fa->fi", grads, u)  # (m,3) g_i · u
+    gv = np.einsum("fia,fa->fi", grads, v)
+    outer = lambda a, b: a[:, :, None] * b[:, None, :]
+    aw = np.broadcast_to(np.asarray(align_weight, dtype=np.float64), c.shape)[:, None, None]
+    ks = c[:, None, None] * (outer(gu, gu) + aw * outer(gv, gv))
+    kt = c[:, None, None] * (aw * outer(gu, gu) + outer(gv, gv))
     wi = np.repeat(wedge_of_corner, 3, axis=1).ravel()
     wj = np.tile(wedge_of_corner, (1, 3)).ravel()
-    vals = k.ravel()
-    rows = np.concatenate([2 * wi, 2 * wi + 1])
-    cols = np.concatenate([2 * wj, 2 * wj + 1])
     n = 2 * num_wedges
-    M = sp.coo_matrix((np.concatenate([vals, vals]), (rows, cols)), shape=(n, n)).tocsr()
-    proj = np.einsum("fia,fca->fic", grads, jac) * wa[:, None, None]  # (m,3 corners,2 coords)
+    M = sp.coo_matrix(
+        (np.concatenate([ks.ravel(), kt.ravel()]), (np.concatenate([2 * wi, 2 * wi + 1]), np.concatenate([2 * wj, 2 * wj + 1]))),
+        shape=(n, n),
+    ).tocsr()
     r = np.zeros(n)
-    np.add.at(r, (2 * wedge_of_corner[:, :, None] + np.arange(2)).ravel(), proj.ravel())
+    np.add.at(r, (2 * wedge_of_corner).ravel(), (c[:, None] * gu).ravel())
+    np.add.at(r, (2 * wedge_of_corner + 1).ravel(), (c[:, None] * gv).ravel())
     return M, r
 
 

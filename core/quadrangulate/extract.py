@@ -52,7 +52,18 @@ class ExtractResult:
 
 
 def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> ExtractResult:
-    """Quads of the integer grid of ``uv`` (m,3,2) on the triangle mesh (vertices, faces)."""
+    """Quads of the integer grid of ``uv`` (m,3,2) on the triangle mesh (vertices, faces).
+
+    The report counts: grid vertices found in faces / on edges / on mesh vertices (and those
+    no quad uses), crossings and pieces of iso-lines, edges traced, open half-edges (traces
+    that end without reaching a grid vertex: boundary not on an iso-line, inconsistent map),
+    fold copies merged and digons removed, faces built, quads, non-quad cycles dropped, quads
+    dropped for facing against the surface or sitting on non-manifold edges, open face walks,
+    inconsistent iso-lines, flipped / degenerate triangles, cut / rotated / collapsed edges,
+    the transitions' largest residual and how many exceed ``RESIDUAL_TOL``, cone vertices by
+    their turn (a quarter turn: valence 3, three quarters: valence 5, half: valence 2 or 6),
+    cones off the integer grid, and seconds per stage.
+    """
     V, F, UV = _check_input(vertices, faces, uv)
     times: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -60,20 +71,20 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     UV = _snap(UV)
     edges = _edge_transitions(F, UV, topo)
     nbr_face, nbr_rot, nbr_t = _neighbour_transitions(len(F), edges)
-    fan_index, fan_size, boundary, start_f, start_c, turns, gap = K.corner_fans(F, nbr_face, nbr_rot, nbr_t, UV, len(V))
+    fans = K.corner_fans(F, nbr_face, nbr_rot, nbr_t, UV, len(V))
+    fan_index, fan_size, boundary, start_f, start_c, turns, gap = fans
     area = _signed_areas(UV)
-    valid = area > AREA_TOL
     times["charts"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    nodes = _nodes(V, F, UV, valid, edges, start_f, start_c, boundary)
+    nodes = _nodes(V, F, UV, area > AREA_TOL, edges, start_f, start_c, boundary)
     times["grid_vertices"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     pa, pb, ka, kb, plen, piece_problems = K.pieces(
-        F, UV, area < -AREA_TOL, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot, nbr_t,
-        fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["en_lam"], nodes["edge0"],
-        nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
+        F, UV, area < -AREA_TOL, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot,
+        nbr_t, fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["en_lam"],
+        nodes["edge0"], nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
     )
     origin, head, twin, key, net, open_traces = K.trace_half_edges(nodes["count"], nodes["grid"], pa, pb, ka, kb, plen)
     merged = _merge_fold_copies(origin, head, twin, key, net, nodes["cyclic"])
@@ -93,11 +104,10 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     keep, dropped = manifold_quads(cycle_quads, nodes["position"], nodes["normal"])
     used, quads = np.unique(cycle_quads[keep], return_inverse=True)
     quads = quads.reshape(-1, 4).astype(np.int64)
-    out_vertices = nodes["position"][used]
     times["faces"] = time.perf_counter() - t0
 
-    closed = int((head >= 0).sum())
     grid_kind = nodes["grid_kind"]
+    interior = ~boundary
     report = {
         "grid_vertices_in_faces": int((grid_kind == 2).sum()),
         "grid_vertices_on_edges": int((grid_kind == 1).sum()),
@@ -105,10 +115,10 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "grid_vertices_unused": int(nodes["grid"].sum() - len(used)),
         "crossings": int(nodes["count"] - nodes["grid"].sum()),
         "pieces": int(len(pa)),
-        "edges_traced": closed // 2,
+        "edges_traced": int((head >= 0).sum()) // 2,
+        "open_half_edges": int(open_traces),
         "fold_copies_merged": int(merged),
         "digons_removed": int(digons),
-        "open_half_edges": int(open_traces),
         "faces_built": int(cycles),
         "quads": int(len(quads)),
         "non_quad_cycles_dropped": int(non_quad),
@@ -123,12 +133,14 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "collapsed_edges": int(edges["collapsed"].sum()),
         "transition_max_residual": float(edges["residual"].max(initial=0.0)),
         "transitions_over_tolerance": int((edges["residual"] > RESIDUAL_TOL).sum()),
-        "cone_turns": {int(k): int(((turns == k) & ~boundary).sum()) for k in (1, 2, 3)},
+        "cones_valence_3": int(((turns == 1) & interior).sum()),
+        "cones_valence_5": int(((turns == 3) & interior).sum()),
+        "cones_half_turn": int(((turns == 2) & interior).sum()),
         "cones_off_the_grid": int((gap > RESIDUAL_TOL).sum()),
-        "nonmanifold_corners": int((fan_index < 0).sum()),
+        "nonmanifold_vertex_corners": int((fan_index < 0).sum()),
         "seconds": {k: round(v, 4) for k, v in times.items()},
     }
-    return ExtractResult(vertices=out_vertices, quads=quads, report=report)
+    return ExtractResult(vertices=nodes["position"][used], quads=quads, report=report)
 
 
 def _check_input(vertices, faces, uv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

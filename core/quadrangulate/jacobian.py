@@ -94,10 +94,9 @@ def global_scale(A: np.ndarray, area: np.ndarray, target_faces: int | None, scal
     return 1.0
 
 
-def target_jacobians(A: np.ndarray, combing: np.ndarray, scale: float) -> np.ndarray:
-    """J_f = (A_f R^{c_f})^{-1} / scale: maps the combed frame's vectors to the parameter axes."""
-    combed = A @ rotation_powers(combing)
-    return np.linalg.inv(combed) / scale
+def combed_frames(A: np.ndarray, combing: np.ndarray) -> np.ndarray:
+    """A_f R^{c_f}: each frame turned by its combing; its inverse (/ scale) is the target Jacobian."""
+    return A @ rotation_powers(combing)
 
 
 _ROT = np.array([np.linalg.matrix_power(np.array([[0.0, -1.0], [1.0, 0.0]]), k) for k in range(4)])

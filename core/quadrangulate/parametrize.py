@@ -21,11 +21,15 @@ from core.quadrangulate.seamless import build_system
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
 FLIP_ROUNDS = 2
 FLIP_WEIGHT = 10.0
+#: weight of alignment against size errors in the energy (see energy.wedge_normal_equations)
+ALIGN_WEIGHT = 64.0
+#: ... and in the faces around singular vertices, where sizes must stay put or triangles fold
+ALIGN_WEIGHT_AT_CONES = 16.0
 #: (s,t) of the vertex that fixes the translation of a component without singular or boundary
 #: vertices: off the integers, so grid points do not land exactly on the mesh's own vertices
 PIN_OFFSET = (0.3183098861837907, 0.2718281828459045)
 #: stiffening runs only while more than this share of the triangles is flipped
-FLIP_SHARE = 0.002
+FLIP_SHARE = 0.0
 
 
 class StageClock:
@@ -97,7 +101,8 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     cut = build_cut(len(V), len(F), topo["edges"], m, singular, boundary_vertex)
     report["cut_edges"] = int(cut.is_cut.sum())
     report["cut_nodes"] = int(len(cut.nodes))
-    jac = jacobian.target_jacobians(A, cut.combing, s)
+    target = jacobian.combed_frames(A, cut.combing) * s
+    jac = np.linalg.inv(target)
     clock.stop()
 
     clock.start("seamless_system")
@@ -106,13 +111,15 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     P = energy.local_corners(V, F, frames.x, frames.y)
     grads, area = energy.basis_gradients(P)
     weight = np.ones(len(F))
+    align = np.where(np.isin(F, np.nonzero(singular)[0]).any(axis=1), ALIGN_WEIGHT_AT_CONES, ALIGN_WEIGHT)
     n_wedges = int(system.S.shape[0] // 2)
-    K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, jac, weight))
+    K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, target, weight, align))
     clock.stop()
 
     clock.start("solve_and_round")
     pins = {i: PIN_OFFSET[i % 2] for i, kind in enumerate(system.integer_kind) if kind == "pin"}
-    z, _, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check)
+    size_of = lambda z: 0.5 * float(np.abs(energy.signed_uv_areas(_corner_uv(system, z))).sum())
+    z, _, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
     report.update(rep)
     uv = _corner_uv(system, z)
     flips = energy.signed_uv_areas(uv) <= 0
@@ -121,7 +128,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
         if flips.sum() <= FLIP_SHARE * len(F):
             break
         weight = np.where(flips, weight * FLIP_WEIGHT, weight)
-        K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, jac, weight))
+        K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, target, weight, align))
         z2 = solve_continuous(K, rhs, system.num_continuous, z[system.num_continuous :])
         uv2 = _corner_uv(system, z2)
         flips2 = energy.signed_uv_areas(uv2) <= 0

@@ -43,10 +43,22 @@ def reduce_system(S: sp.csr_matrix, M: sp.csr_matrix, r: np.ndarray) -> tuple[sp
     return (St @ (M @ S)).tocsr(), St @ r
 
 
-def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, preset: dict[int, float] | None = None, check_time=lambda: None) -> tuple[np.ndarray, Factor, dict]:
+def solve_rounded(
+    K: sp.csr_matrix,
+    rhs: np.ndarray,
+    n_y: int,
+    preset: dict[int, float] | None = None,
+    check_time=lambda: None,
+    size_of=None,
+    target_size: float | None = None,
+) -> tuple[np.ndarray, Factor, dict]:
     """Minimise with the unknowns from ``n_y`` on integer; returns z, the K_yy factor, a report.
 
     ``preset`` maps integer-unknown positions (counted from ``n_y``) to fixed values (gauge pins).
+    Least squares shrinks a non-integrable target (its curl is projected away), so with
+    ``size_of(z)`` (the parametric area, i.e. the quad count) and ``target_size`` the
+    continuous solution is rescaled to the target size before rounding: the solution is
+    linear in the right-hand side.
     """
     n_z = K.shape[0]
     Kyy = K[:n_y, :n_y]
@@ -55,8 +67,12 @@ def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, preset: dict[int,
     by, bw = rhs[:n_y], rhs[n_y:]
     y0 = factor.solve(by)
     n_w = n_z - n_y
-    report = {"integer_unknowns": int(n_w), "rounding_rounds": 0}
+    report = {"integer_unknowns": int(n_w), "rounding_rounds": 0, "size_correction": 1.0}
     if n_w == 0:
+        if size_of is not None and target_size:
+            lam = _size_correction(size_of(y0), target_size)
+            report["size_correction"] = lam
+            y0 = y0 * lam
         return y0, factor, report
     Kyw = K[:n_y, n_y:].tocsc()
     Kww = K[n_y:, n_y:].toarray()
@@ -67,6 +83,12 @@ def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, preset: dict[int,
         check_time()
     schur = 0.5 * (schur + schur.T)
     g = bw - Kyw.T @ y0
+    if size_of is not None and target_size:
+        diag = 1e-12 * max(np.abs(np.diag(schur)).max(), 1e-300) * np.eye(n_w)
+        wc = np.linalg.solve(schur + diag, g)
+        lam = _size_correction(size_of(np.concatenate([y0 - factor.solve(Kyw @ wc), wc])), target_size)
+        report["size_correction"] = lam
+        by, y0, g = by * lam, y0 * lam, g * lam
     w = np.zeros(n_w)
     free = np.ones(n_w, dtype=bool)
     for idx, value in (preset or {}).items():
@@ -88,6 +110,13 @@ def solve_rounded(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, preset: dict[int,
     report["rounding_rounds"] = rounds
     y = factor.solve(by - Kyw @ w)
     return np.concatenate([y, w]), factor, report
+
+
+def _size_correction(size: float, target: float) -> float:
+    """Factor on the solution that turns parametric area ``size`` into ``target`` (area ∝ factor²)."""
+    if not (np.isfinite(size) and size > 0):
+        return 1.0
+    return float(np.sqrt(target / size))
 
 
 def solve_continuous(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, w: np.ndarray) -> np.ndarray:

@@ -1,0 +1,117 @@
+"""Benchmark: our quadrangulate() against Instant Meshes (pynanoinstantmeshes) in the same run.
+
+    .venv/bin/python bench/quadrangulate.py [--sizes 10000 20000 40000 80000 160000] [--memory-faces 200000]
+
+1. The MakeHuman body "GTF" rebuild: T = body_triangles(40000), its GT field from Q = body_q(),
+   quadrangulate(T, field) with the field's own sizes; Instant Meshes asked for as many vertices.
+   Prints time, ratio, and the structure numbers (irregular vertices vs Q's, edge-flow angles).
+   Instant Meshes subdivides its quad-dominant output once into pure quads, so it is asked for a
+   quarter of the face count to end at a similar number of quads (both counts are printed).
+2. Scaling: body remeshes with 10k … 160k triangles, both asked for about n/2 quads.
+3. Peak memory (ru_maxrss of a fresh subprocess that only loads the mesh + field and quadrangulates).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+
+from core.field import FrameField  # noqa: E402
+from core.gt import gt_field  # noqa: E402
+from core.mesh import validate  # noqa: E402
+from core.quadrangulate import quadrangulate  # noqa: E402
+from core.quadrangulate.evaluate import structure_report  # noqa: E402
+from meshes import body_q, body_triangles  # noqa: E402
+
+
+def instant_meshes(V: np.ndarray, F: np.ndarray, quads: int) -> tuple[float, int]:
+    """Instant Meshes for about ``quads`` pure quads (it subdivides its quad-dominant result once, ×4)."""
+    import pynanoinstantmeshes as im
+
+    t = time.perf_counter()
+    _, faces = im.remesh(V.astype(np.float32), F.astype(np.uint32), -1, face_count=max(quads // 4, 1), deterministic=True)
+    return time.perf_counter() - t, int(len(faces))
+
+
+def ours(mesh, ff, **kw):
+    t = time.perf_counter()
+    result = quadrangulate(mesh, ff, **kw)
+    return time.perf_counter() - t, result
+
+
+def body_case(n: int):
+    Qv, Qf = body_q()
+    mesh = validate(*body_triangles(n))
+    return mesh, gt_field(mesh.vertices, mesh.faces, Qv, Qf)
+
+
+MEMORY_CHILD = """
+import resource, sys, numpy as np
+sys.path[:0] = [{root!r}]
+from core.mesh import validate
+from core.field import FrameField
+from core.quadrangulate import quadrangulate
+d = np.load({path!r})
+mesh = validate(d["V"], d["F"])
+ff = FrameField.from_world(mesh.frames(), d["u"], d["v"])
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+r = quadrangulate(mesh, ff, target_faces=int(d["target"]))
+print(base, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, len(r.quads))
+"""
+
+
+def peak_memory(n: int) -> dict:
+    mesh, ff = body_case(n)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / "case.npz")
+        np.savez(path, V=mesh.vertices, F=mesh.faces, u=ff.u, v=ff.v, target=len(mesh.faces) // 2)
+        out = subprocess.run([sys.executable, "-c", MEMORY_CHILD.format(root=str(ROOT), path=path)], capture_output=True, text=True, check=True)
+    base_kb, peak_kb, quads = map(int, out.stdout.split()[-3:])
+    return {"faces": len(mesh.faces), "quads": quads, "peak_mb": peak_kb / 1024, "after_loading_mb": base_kb / 1024}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="*", default=[10000, 20000, 40000, 80000, 160000])
+    ap.add_argument("--memory-faces", type=int, default=200000)
+    args = ap.parse_args()
+
+    print("== GTF rebuild: MakeHuman body, 40k triangles, GT field from Q, no scale override")
+    mesh, ff = body_case(40000)
+    t_ours, result = ours(mesh, ff)
+    t_im, im_faces = instant_meshes(mesh.vertices, mesh.faces, len(result.quads))
+    rep = structure_report(result.vertices, result.quads, *body_q())
+    checks = result.report["checks"]
+    print(f"triangles {len(mesh.faces)}  ours {t_ours:.2f} s ({len(result.quads)} quads)  Instant Meshes {t_im:.2f} s ({im_faces} faces)  ratio {t_ours / t_im:.2f}x")
+    print(f"irregular vertices {rep['irregular_vertices']} (Q: {rep['reference_irregular_vertices']})  by valence {rep['irregular_by_valence']}")
+    print(f"edge-flow angle to GT frame: mean {rep['edge_angle_mean_deg']:.2f} deg, median {rep['edge_angle_median_deg']:.2f}, p90 {rep['edge_angle_p90_deg']:.2f}")
+    print(f"singularities {len(result.report['singularities'])}  flipped triangles {result.report['flipped_triangles']}  closed {checks['closed']}  manifold {checks['manifold_edges']}  boundary edges {checks['boundary_edges']}")
+    print("stage timings (s):", json.dumps(result.report["timings"]))
+
+    print("\n== scaling (body remeshes, both asked for about n/2 quads)")
+    print(f"{'triangles':>10} {'ours s':>8} {'quads':>7} {'IM s':>8} {'IM faces':>8} {'ratio':>6} {'ours us/(n ln n)':>22}")
+    for n in args.sizes:
+        mesh, ff = body_case(n)
+        target = len(mesh.faces) // 2
+        t_ours, result = ours(mesh, ff, target_faces=target)
+        t_im, im_faces = instant_meshes(mesh.vertices, mesh.faces, target)
+        nlogn = len(mesh.faces) * np.log(len(mesh.faces))
+        print(f"{len(mesh.faces):>10} {t_ours:>8.2f} {len(result.quads):>7} {t_im:>8.2f} {im_faces:>8} {t_ours / t_im:>6.2f} {1e6 * t_ours / nlogn:>22.3f}")
+
+    if args.memory_faces:
+        mem = peak_memory(args.memory_faces)
+        print(f"\n== peak memory: {mem['faces']} triangles -> {mem['quads']} quads: {mem['peak_mb']:.0f} MB peak RSS "
+              f"({mem['after_loading_mb']:.0f} MB after loading mesh and field)")
+
+
+if __name__ == "__main__":
+    main()
