@@ -240,6 +240,7 @@ def test_cube_charts_with_rotation_transitions(n, N):
     assert np.allclose(np.abs(res.vertices[irr[3]]), 0.5)  # at the cube's corners
     assert on_surface(res, V, F)
     assert res.report["rotated_edges"] > 0 and res.report["transitions_over_tolerance"] == 0
+    assert res.report["cones_valence_3"] == 8 and res.report["cones_valence_5"] == 0
     assert normals_agree(res, V, F)
 
 
@@ -254,6 +255,9 @@ def test_cone_point_valence(sectors):
         assert irr == {}
     else:
         assert set(irr) == {sectors} and np.allclose(res.vertices[irr[sectors][0]], 0)
+    cones = {3: "cones_valence_3", 5: "cones_valence_5", 6: "cones_half_turn"}
+    for valence, name in cones.items():
+        assert res.report[name] == (1 if valence == sectors else 0)
     assert normals_agree(res, V, F)
 
 
