@@ -29,9 +29,9 @@ class NetworkConfig:
     """Widths and switches of :class:`FrameFieldNet` (stored in checkpoints)."""
 
     spiral_length: int = DEFAULT_LENGTH
-    vertex_widths: tuple[int, ...] = (16, 64, 128)
-    triangle_width: int = 256
-    global_widths: tuple[int, ...] = (32, 64, 64, 128, 256)
+    vertex_widths: tuple[int, ...] = (16, 32, 64)
+    triangle_width: int = 128
+    global_widths: tuple[int, ...] = (32, 32, 64, 64, 128)
     head_widths: tuple[int, ...] = (256, 128)
     use_global: bool = True
     use_local: bool = True

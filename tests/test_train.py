@@ -55,7 +55,7 @@ def test_training_writes_checkpoints_and_logs(dataset, tmp_path):
     assert (out / "log.csv").read_text().count("\n") == 3
     ckpt = torch.load(out / "best.pt", weights_only=True)
     assert ckpt["manifest_sha256"] == hashlib.sha256((dataset / "manifest.json").read_bytes()).hexdigest()
-    assert ckpt["config"]["vertex_widths"] == [16, 64, 128]
+    assert ckpt["config"]["vertex_widths"] == [16, 32, 64]
     assert ckpt["metrics"]["mean_angle_deg"] == pytest.approx(best["mean_angle_deg"])
     assert set(ckpt["state_dict"]) and all(isinstance(v, torch.Tensor) for v in ckpt["state_dict"].values())
     assert log[0]["lr"] == pytest.approx(1e-3 * 0.95)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,6 +92,14 @@ class SampleCache:
         if path not in self._cache:
             self._cache[path] = load_sample(path, self.spiral_length)
         return self._cache[path]
+
+    def try_get(self, path: Path) -> Sample | None:
+        """Like :meth:`get`, but a sample that vanished or is unreadable is skipped with a warning."""
+        try:
+            return self.get(path)
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+            print(f"warning: skipping sample {path}: {exc}", file=sys.stderr)
+            return None
 
 
 def random_rotation(max_degrees: float, generator: torch.Generator) -> torch.Tensor:

@@ -97,13 +97,17 @@ def validate(model: FrameFieldNet, files: list[Path], cache: SampleCache, loss_f
     model.eval()
     losses, errs = [], {"angle_deg": [], "rel_size": [], "abs_size": []}
     for path in files:
-        s = cache.get(path)
+        s = cache.try_get(path)
+        if s is None:
+            continue
         pred = model(s.mesh.to(device)).cpu()
         losses.append(float(loss_fn(pred, s.target)))
         e = matched_errors(pred[:, :2].double().numpy(), pred[:, 2:].double().numpy(), s.target[:, :2].double().numpy(), s.target[:, 2:].double().numpy())
         for k in errs:
             errs[k].append(e[k])
     model.train()
+    if not losses:
+        return {}
     summary = summarize_errors({k: np.concatenate(v) for k, v in errs.items()})
     summary["loss"] = float(np.mean(losses))
     return summary
@@ -170,7 +174,9 @@ def train(options: TrainOptions) -> dict:
             running, count = 0.0, 0
             bar = tqdm(order, desc=f"epoch {epoch}", disable=not (options.progress and is_main), leave=False)
             for idx in bar:
-                s = cache.get(train_files[idx])
+                s = cache.try_get(train_files[idx])
+                if s is None:
+                    continue
                 mesh = augment(s, options.rotate_degrees, gen).to(device)
                 ids = torch.randperm(s.mesh.num_faces, generator=gen)[: options.faces_per_step]
                 pred = net(mesh, ids.to(device))

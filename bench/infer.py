@@ -1,0 +1,100 @@
+"""Benchmark: learned-field inference on a 16k-face body against the curvature baseline, same run.
+
+    .venv/bin/python bench/infer.py [--faces 16000] [--checkpoint models/default.pt] [--threads 1] [--repeats 3]
+
+Prints, for one MakeHuman body remesh with about ``--faces`` triangles: the time of
+``learned_field`` (resample to the network's resolution, spirals, network, transfer back)
+and its parts, the time of ``curvature_field`` on the same mesh, and their ratio; then
+the time of one training step (small config, 16k faces, 4000 sampled faces) against the
+paper config's step on the same mesh. Medians of ``--repeats`` runs after one warm-up.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+
+def _median_seconds(fn, repeats: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def _train_step_seconds(config: str, V, F, repeats: int) -> float:
+    from core.network import FrameFieldNet, named_config, prepare
+    from training.losses import FrameLoss
+
+    mi = prepare(V, F)
+    target = torch.full((len(F), 4), 0.01)
+    model = FrameFieldNet(named_config(config))
+    opt = torch.optim.Adam(model.parameters(), 1e-3)
+    loss_fn = FrameLoss.named("vm-rel")
+
+    def step():
+        ids = torch.randperm(len(F))[:4000]
+        loss = loss_fn(model(mi, ids), target[ids])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    return _median_seconds(step, repeats)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--faces", type=int, default=16000)
+    parser.add_argument("--checkpoint", default=None)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    from core.curvature import curvature_field
+    from core.infer import load_checkpoint, learned_field, predict, resample_for_network, transfer
+    from core.mesh import validate
+    from meshes import body_triangles
+
+    mesh = validate(*body_triangles(args.faces))
+    model, meta = load_checkpoint(args.checkpoint)
+    print(f"mesh: {mesh.num_faces} faces; checkpoint {meta['path']} ({meta['parameters']} parameters, "
+          f"network resolution {model.config.target_faces} faces); torch threads {args.threads}")
+
+    parts: dict[str, float] = {}
+
+    def timed_parts():
+        t0 = time.perf_counter()
+        V, F = resample_for_network(mesh, model.config.target_faces)
+        t1 = time.perf_counter()
+        u, v = predict(model, V, F)
+        t2 = time.perf_counter()
+        transfer(V, F, u, v, mesh)
+        t3 = time.perf_counter()
+        parts.update(resample=t1 - t0, network=t2 - t1, transfer=t3 - t2)
+
+    timed_parts()
+    learned = _median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
+    curvature = _median_seconds(lambda: curvature_field(mesh), args.repeats)
+    print(f"learned_field   {learned:7.3f} s  (resample {parts['resample']:.3f}, spirals+network {parts['network']:.3f}, "
+          f"transfer {parts['transfer']:.3f})")
+    print(f"curvature_field {curvature:7.3f} s")
+    print(f"ratio learned / curvature: {learned / curvature:.2f}   goal: learned <= 1 s -> {'met' if learned <= 1.0 else 'NOT met'}")
+
+    V, F = mesh.vertices, mesh.faces
+    small = _train_step_seconds("small", V, F, args.repeats)
+    paper = _train_step_seconds("paper", V, F, args.repeats)
+    print(f"training step, {len(F)} faces, 4000 sampled: small {small:.3f} s, paper {paper:.3f} s, ratio small / paper {small / paper:.2f}")
+
+
+if __name__ == "__main__":
+    main()
