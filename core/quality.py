@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.quadmesh import irregular_vertices, triangulate_quads
+from core.quadmesh import irregular_vertices, topology_report, triangulate_quads
 
 #: histogram bin edges; values beyond the last edge are counted in the last bin
 ANGLE_DEVIATION_BINS_DEG = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0, 90.0, 180.0)
@@ -112,7 +112,11 @@ def quality_report(
     quads: np.ndarray,
     samples: int = DEFAULT_SAMPLES,
 ) -> dict:
-    """Full report (JSON-ready) of a quad mesh made from the triangle mesh (tri_vertices, tri_faces)."""
+    """Full report (JSON-ready) of a quad mesh made from the triangle mesh (tri_vertices, tri_faces).
+
+    Irregular vertices follow :func:`core.quadmesh.irregular_vertices` (interior valence != 4,
+    boundary valence not 2 or 3); ``topology`` says whether the result is closed and manifold.
+    """
     quad_vertices = np.asarray(quad_vertices, float).reshape(-1, 3)
     quads = np.asarray(quads, np.int64).reshape(-1, 4)
     report: dict = {"faces": int(len(quads)), "vertices": int(len(quad_vertices))}
@@ -122,6 +126,7 @@ def quality_report(
     irregular = irregular_vertices(quads, len(quad_vertices))
     by_valence = {str(k): int(len(ids)) for k, ids in sorted(irregular.items())}
     report["irregular_vertices"] = {"total": int(sum(by_valence.values())), "by_valence": by_valence}
+    report["topology"] = topology_report(quads, len(quad_vertices))
     report["hausdorff"] = hausdorff(np.asarray(tri_vertices, float), np.asarray(tri_faces, np.int64), quad_vertices, quads, samples)
     deviation = np.abs(corner_angles_deg(quad_vertices, quads) - 90.0).ravel()
     report["corner_angle_deviation_deg"] = {**summary(deviation), "histogram": histogram(deviation, ANGLE_DEVIATION_BINS_DEG)}

@@ -34,6 +34,7 @@ def test_cube_irregular_vertices_by_valence():
     Vt, Ft = cube(4, quads=False)
     rep = quality_report(Vt, Ft, V, Q, samples=2000)
     assert rep["irregular_vertices"] == {"total": 8, "by_valence": {"3": 8}}
+    assert rep["topology"]["closed"] and rep["topology"]["euler_characteristic"] == 2
 
 
 def test_hausdorff_detects_displacement_relative_to_diagonal():
