@@ -126,9 +126,32 @@ def scramble(uv: np.ndarray, seed: int) -> np.ndarray:
     return np.stack([_rot(r, uv[:, c]) + t for c in range(3)], 1)
 
 
+def vertex_manifold(quads: np.ndarray, n: int) -> bool:
+    """Every vertex's quads form one fan (linked through edges at that vertex)."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    if len(quads) == 0:
+        return True
+    corner = np.arange(quads.size).reshape(-1, 4)
+    v = quads.ravel()
+    keys, ids = [], []
+    for w in (np.roll(quads, -1, 1).ravel(), np.roll(quads, 1, 1).ravel()):  # the two edges at each corner
+        keys.append(v * n + w)
+        ids.append(corner.ravel())
+    keys, ids = np.concatenate(keys), np.concatenate(ids)
+    order = np.argsort(keys, kind="stable")
+    keys, ids = keys[order], ids[order]
+    same = keys[1:] == keys[:-1]  # two corners at v on the same edge (v, w)
+    g = sp.coo_matrix((np.ones(same.sum()), (ids[:-1][same], ids[1:][same])), shape=(quads.size, quads.size))
+    _, label = connected_components(g, directed=False)
+    return len(np.unique(np.stack([v, label], 1), axis=0)) == len(np.unique(v))
+
+
 def check_valid(res: ExtractResult, closed: bool) -> dict:
     n = len(res.vertices)
     topo = topology_report(res.quads, n)
+    assert vertex_manifold(res.quads, n)
     assert res.quads.shape[1] == 4 and res.quads.dtype == np.int64
     assert topo["manifold_edges"] and topo["consistently_oriented"]
     assert topo["closed"] == closed
@@ -395,3 +418,19 @@ def test_speed_on_a_40k_triangle_torus():
     elapsed = time.perf_counter() - t0
     assert len(F) == 40000 and len(res.quads) == 7200
     assert elapsed < 5.0, elapsed
+
+
+def test_filter_drops_pinches_and_double_covers():
+    from core.quadrangulate.extract_filter import manifold_quads
+
+    P = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 1, 0], [2, 2, 0], [1, 2, 0],
+                  [-1, 0, 0], [-1, 1, 0]], float)
+    up = np.tile([0.0, 0.0, 1.0], (len(P), 1))
+    bowtie = np.array([[0, 1, 2, 3], [2, 4, 5, 6]])  # two quads sharing vertex 2 only
+    keep, counts = manifold_quads(bowtie, P, up)
+    assert keep.sum() == 1 and not vertex_manifold(bowtie, len(P)) and vertex_manifold(bowtie[keep], len(P))
+    double = np.array([[0, 1, 2, 3], [0, 3, 2, 1], [7, 0, 3, 8]])  # a quad and its back
+    keep, counts = manifold_quads(double, P, up)
+    assert keep.tolist() == [True, False, True] and counts["quads_against_surface"] == 1
+    grid = np.array([[0, 1, 2, 3], [7, 0, 3, 8]])
+    assert manifold_quads(grid, P, up)[0].all()

@@ -29,7 +29,8 @@ def manifold_quads(quads: np.ndarray, positions: np.ndarray, normals: np.ndarray
     """Mask of the quads to keep, and counts of the dropped ones.
 
     First quads whose normal points against the surface (the backs of folded-over regions),
-    then, until none is left, quads on a directed edge used twice or an edge used thrice.
+    then, until none is left, quads on a directed edge used twice or an edge used thrice,
+    and quads in all but the largest fan of a vertex where several fans meet.
     """
     keep = np.ones(len(quads), bool)
     if len(quads) == 0:
@@ -49,7 +50,43 @@ def manifold_quads(quads: np.ndarray, positions: np.ndarray, normals: np.ndarray
         bad_edge = (d_cnt[d_inv] > 1) | (u_cnt[u_inv] > 2)
         bad = bad_edge.reshape(-1, 4).any(1)
         if not bad.any():
+            bad = _minor_fans(q, n)
+        if not bad.any():
             break
         keep[idx[bad]] = False
         nonmanifold += int(bad.sum())
     return keep, {"quads_against_surface": int(against.sum()), "quads_on_nonmanifold_edges": nonmanifold}
+
+
+def _minor_fans(quads: np.ndarray, n: np.int64) -> np.ndarray:
+    """Quads in a fan other than the largest at a vertex with several fans (a pinch point).
+
+    Corners at one vertex are in one fan when linked through quads sharing an edge there.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    v = quads.ravel()
+    corner = np.arange(v.size)
+    keys = np.concatenate([v * n + np.roll(quads, -1, 1).ravel(), v * n + np.roll(quads, 1, 1).ravel()])
+    ids = np.concatenate([corner, corner])
+    order = np.argsort(keys, kind="stable")
+    keys, ids = keys[order], ids[order]
+    same = keys[1:] == keys[:-1]
+    graph = sp.coo_matrix((np.ones(int(same.sum())), (ids[:-1][same], ids[1:][same])), shape=(v.size, v.size))
+    _, fan = connected_components(graph, directed=False)
+    fans, fan_of_corner, size = np.unique(fan, return_inverse=True, return_counts=True)
+    per_vertex = np.bincount(v[np.unique(fan, return_index=True)[1]], minlength=int(n))
+    pinched = per_vertex[v] > 1
+    if not pinched.any():
+        return np.zeros(len(quads), bool)
+    # at a pinched vertex keep the fan with most corners, drop the quads of the others
+    largest = np.zeros(int(n), np.int64)
+    np.maximum.at(largest, v, size[fan_of_corner])
+    minor = pinched & (size[fan_of_corner] < largest[v])
+    ties = pinched & ~minor
+    # among equally large fans keep the one with the smallest label
+    first = np.full(int(n), np.iinfo(np.int64).max)
+    np.minimum.at(first, v[ties], fan[ties])
+    minor |= ties & (fan != first[v])
+    return minor.reshape(-1, 4).any(1)
