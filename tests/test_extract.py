@@ -434,3 +434,24 @@ def test_filter_drops_pinches_and_double_covers():
     assert keep.tolist() == [True, False, True] and counts["quads_against_surface"] == 1
     grid = np.array([[0, 1, 2, 3], [7, 0, 3, 8]])
     assert manifold_quads(grid, P, up)[0].all()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_rotated_grid_on_a_rectangle_gives_the_cells_inside(seed):
+    """uv = a rotated, scaled, shifted copy of xy: the boundary is not an iso-line, so exactly
+    the unit cells lying wholly inside the image become quads (others end open at the border)."""
+    rng = np.random.default_rng(seed)
+    V, F = rectangle(3.0, 2.0, 150, seed, boundary_step=0.2)
+    theta, scale, shift = rng.uniform(0, np.pi / 2), rng.uniform(2.0, 4.0), rng.uniform(-5, 5, 2)
+    R = scale * np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    uv = V[:, :2] @ R.T + shift
+    res = extract_quads(V, F, scramble(uv[F], seed))
+    corners = np.array([[0, 0], [3, 0], [3, 2], [0, 2]]) @ R.T + shift
+    i, j = np.meshgrid(np.arange(np.floor(corners[:, 0].min()), np.ceil(corners[:, 0].max()) + 1),
+                       np.arange(np.floor(corners[:, 1].min()), np.ceil(corners[:, 1].max()) + 1), indexing="ij")
+    xy = (np.stack([i.ravel(), j.ravel()], 1) - shift) @ np.linalg.inv(R).T  # integer points back in xy
+    inside = ((xy > 1e-9) & (xy < [3 - 1e-9, 2 - 1e-9])).all(1).reshape(i.shape)
+    cells = inside[:-1, :-1] & inside[1:, :-1] & inside[1:, 1:] & inside[:-1, 1:]
+    assert len(res.quads) == cells.sum() > 0
+    check_valid(res, closed=False)
+    assert normals_agree(res, V, F) and res.report["open_half_edges"] > 0
