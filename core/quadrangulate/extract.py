@@ -124,6 +124,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "non_quad_cycles_dropped": int(non_quad),
         "quads_against_surface_dropped": dropped["quads_against_surface"],
         "quads_on_nonmanifold_edges_dropped": dropped["quads_on_nonmanifold_edges"],
+        "quads_at_pinched_vertices_dropped": dropped["quads_at_pinched_vertices"],
         "open_face_walks": int(open_walks),
         "inconsistent_iso_lines": int(piece_problems),
         "flipped_triangles": int((area < -AREA_TOL).sum()),

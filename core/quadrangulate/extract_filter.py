@@ -2,8 +2,9 @@
 
 Where the integer-grid map is locally injective every walked 4-cycle is a correct quad and
 nothing here changes the result. Where it is not (pleats, exploding charts) the walk can
-produce a quad twice, once per orientation, or edges shared by three quads; such quads are
-dropped and counted, so the caller always gets a valid mesh plus an honest report.
+produce a quad twice, once per orientation, edges shared by three quads, or vertices where
+separate fans meet; such quads are dropped and counted, so the caller always gets a
+manifold, consistently oriented mesh plus an honest report.
 """
 from __future__ import annotations
 
@@ -28,34 +29,42 @@ def surface_normals(V: np.ndarray, F: np.ndarray, vertex_ids: np.ndarray, edge_f
 def manifold_quads(quads: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, dict]:
     """Mask of the quads to keep, and counts of the dropped ones.
 
-    First quads whose normal points against the surface (the backs of folded-over regions),
-    then, until none is left, quads on a directed edge used twice or an edge used thrice,
-    and quads in all but the largest fan of a vertex where several fans meet.
+    Repeatedly: find the quads on a directed edge used twice or an edge used thrice; drop
+    those of them whose normal points against the surface (the backs of folded-over regions)
+    or, if none does, all of them; when no such edge is left, drop the quads of all but the
+    largest fan at vertices where several fans meet. A quad that faces the wrong way but
+    conflicts with nothing (a twisted quad near a cone) is kept.
     """
     keep = np.ones(len(quads), bool)
+    counts = {"quads_against_surface": 0, "quads_on_nonmanifold_edges": 0, "quads_at_pinched_vertices": 0}
     if len(quads) == 0:
-        return keep, {"quads_against_surface": 0, "quads_on_nonmanifold_edges": 0}
+        return keep, counts
     p = positions[quads]
     qn = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
     against = (qn * normals[quads].sum(1)).sum(1) <= 0
-    keep &= ~against
-    nonmanifold = 0
     n = np.int64(quads.max() + 1)
-    for _ in range(8):
+    for _ in range(16):
         idx = np.nonzero(keep)[0]
         q = quads[idx]
         a, b = q.ravel(), np.roll(q, -1, axis=1).ravel()
         _, d_inv, d_cnt = np.unique(a * n + b, return_inverse=True, return_counts=True)
         _, u_inv, u_cnt = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True, return_counts=True)
-        bad_edge = (d_cnt[d_inv] > 1) | (u_cnt[u_inv] > 2)
-        bad = bad_edge.reshape(-1, 4).any(1)
-        if not bad.any():
-            bad = _minor_fans(q, n)
-        if not bad.any():
+        conflict = ((d_cnt[d_inv] > 1) | (u_cnt[u_inv] > 2)).reshape(-1, 4).any(1)
+        if conflict.any():
+            wrong_way = conflict & against[idx]
+            if wrong_way.any():
+                keep[idx[wrong_way]] = False
+                counts["quads_against_surface"] += int(wrong_way.sum())
+            else:
+                keep[idx[conflict]] = False
+                counts["quads_on_nonmanifold_edges"] += int(conflict.sum())
+            continue
+        pinched = _minor_fans(q, n)
+        if not pinched.any():
             break
-        keep[idx[bad]] = False
-        nonmanifold += int(bad.sum())
-    return keep, {"quads_against_surface": int(against.sum()), "quads_on_nonmanifold_edges": nonmanifold}
+        keep[idx[pinched]] = False
+        counts["quads_at_pinched_vertices"] += int(pinched.sum())
+    return keep, counts
 
 
 def _minor_fans(quads: np.ndarray, n: np.int64) -> np.ndarray:
