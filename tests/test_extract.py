@@ -434,6 +434,8 @@ def test_filter_drops_pinches_and_double_covers():
     assert keep.tolist() == [True, False, True] and counts["quads_against_surface"] == 1
     grid = np.array([[0, 1, 2, 3], [7, 0, 3, 8]])
     assert manifold_quads(grid, P, up)[0].all()
+    twisted = np.array([[0, 3, 2, 1], [7, 8, 3, 0]])  # faces the wrong way but conflicts with nothing
+    assert manifold_quads(twisted, P, up)[0].all()
 
 
 @pytest.mark.parametrize("seed", range(6))
