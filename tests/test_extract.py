@@ -9,7 +9,7 @@ from scipy.spatial import Delaunay
 
 from core.mesh import MeshError
 from core.quadmesh import irregular_vertices, topology_report
-from core.quadrangulate.extract import ExtractResult, _rot, extract_quads
+from core.quadrangulate.extract import ExtractResult, _rot, extract_quads, warm_up
 from meshes import cube, torus
 
 
@@ -412,7 +412,7 @@ def test_bad_input_raises_mesh_error():
 
 def test_speed_on_a_40k_triangle_torus():
     V, F, uv = torus_uv(200, 100, (120, 60))
-    extract_quads(*torus_uv(8, 6, (3, 2)))  # compiled kernels are loaded outside the timing
+    warm_up()  # compiled kernels are loaded outside the timing
     t0 = time.perf_counter()
     res = extract_quads(V, F, scramble(uv, 3))
     elapsed = time.perf_counter() - t0

@@ -144,6 +144,14 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     return ExtractResult(vertices=nodes["position"][used], quads=quads, report=report)
 
 
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels on a tiny input, so that the first real
+    extraction does not pay for it (about 10 s without a cache, under 1 s with one)."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    extract_quads(V, F, V[F][:, :, :2] * 2.0)
+
+
 def _check_input(vertices, faces, uv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
