@@ -146,7 +146,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels on a tiny input, so that the first real
-    extraction does not pay for it (about 10 s without a cache, under 1 s with one)."""
+    extraction does not pay for it (10-30 s without numba's on-disk cache, about 1 s with it)."""
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
     F = np.array([[0, 1, 2], [0, 2, 3]])
     extract_quads(V, F, V[F][:, :, :2] * 2.0)
