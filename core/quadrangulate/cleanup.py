@@ -30,10 +30,11 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     )
     report["projected_max_distance"] = float(np.sqrt(np.max(sq)))
     vertices = np.asarray(closest, dtype=np.float64)
+    nearest_triangle = np.asarray(tri, dtype=np.int64)
 
     # orientation: the extractor keeps the input's orientation; a component whose quads mostly
     # disagree with the input's normals (the input itself was inside out) is flipped as a whole
-    wrong = _disagreeing_components(np.asarray(tri_vertices, float), np.asarray(tri_faces, np.int64), vertices, quads)
+    wrong = _disagreeing_components(np.asarray(tri_vertices, float), np.asarray(tri_faces, np.int64)[nearest_triangle[quads[:, 0]]], vertices, quads)
     report["reoriented_quads"] = int(wrong.sum())
     quads = quads.copy()
     quads[wrong] = quads[wrong][:, ::-1]
@@ -41,14 +42,14 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     return vertices, quads, report
 
 
-def _disagreeing_components(tv: np.ndarray, tf: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Quads in connected components whose area-weighted normals mostly point against the input's."""
+def _disagreeing_components(tv: np.ndarray, t: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Quads in connected components whose normals mostly point against the input's.
+
+    ``t`` (q,3) is, per quad, the input triangle nearest to its first vertex.
+    """
     import scipy.sparse as sp
     from scipy.sparse import csgraph
 
-    centre = vertices[quads].mean(axis=1)
-    _, tri_c, _ = igl.point_mesh_squared_distance(centre, tv, tf)
-    t = tf[np.asarray(tri_c, dtype=np.int64)]
     tri_n = np.cross(tv[t[:, 1]] - tv[t[:, 0]], tv[t[:, 2]] - tv[t[:, 0]])
     tri_n /= np.maximum(np.linalg.norm(tri_n, axis=1, keepdims=True), 1e-300)
     q = vertices[quads]

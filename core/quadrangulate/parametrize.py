@@ -19,7 +19,7 @@ from core.quadrangulate.rounding import reduce_system, solve_continuous, solve_r
 from core.quadrangulate.seamless import build_system
 
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
-FLIP_ROUNDS = 2
+FLIP_ROUNDS = 1
 FLIP_WEIGHT = 10.0
 #: weight of alignment against size errors in the energy (see energy.wedge_normal_equations)
 ALIGN_WEIGHT = 64.0

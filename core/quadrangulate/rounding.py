@@ -13,8 +13,8 @@ from cholespy import CholeskySolverD, MatrixType
 
 #: share of the still-free integer unknowns rounded per round
 BATCH_FRACTION = 0.125
-#: columns of K_yw solved at once when forming the Schur complement (memory bound)
-BLOCK = 128
+#: doubles held at once by the right-hand-side block when forming the Schur complement (memory bound)
+BLOCK_ENTRIES = 16_000_000
 
 
 class Factor:
@@ -77,9 +77,10 @@ def solve_rounded(
     Kyw = K[:n_y, n_y:].tocsc()
     Kww = K[n_y:, n_y:].toarray()
     schur = Kww.copy()
-    for start in range(0, n_w, BLOCK):
-        block = Kyw[:, start : start + BLOCK].toarray()
-        schur[:, start : start + BLOCK] -= Kyw.T @ factor.solve(block)
+    block_cols = int(np.clip(BLOCK_ENTRIES // max(n_y, 1), 16, 512))
+    for start in range(0, n_w, block_cols):
+        block = Kyw[:, start : start + block_cols].toarray()
+        schur[:, start : start + block_cols] -= Kyw.T @ factor.solve(block)
         check_time()
     schur = 0.5 * (schur + schur.T)
     g = bw - Kyw.T @ y0
