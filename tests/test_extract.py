@@ -457,3 +457,14 @@ def test_rotated_grid_on_a_rectangle_gives_the_cells_inside(seed):
     assert len(res.quads) == cells.sum() > 0
     check_valid(res, closed=False)
     assert normals_agree(res, V, F) and res.report["open_half_edges"] > 0
+
+
+@pytest.mark.parametrize("seed,sigma", [(3, 0.15), (9, 0.2)])
+def test_torus_with_many_fold_overs_stays_closed(seed, sigma):
+    V, F, uv = torus_uv(60, 30, (17, 9))
+    noise = np.random.default_rng(seed).normal(0, sigma, (len(V), 2))  # per vertex: still seamless
+    res = extract_quads(V, F, scramble(uv + noise[F], seed))
+    assert res.report["flipped_triangles"] > 500 and res.report["fold_copies_merged"] > 0
+    topo = check_valid(res, closed=True)
+    assert len(res.quads) == 17 * 9 and topo["euler_characteristic"] == 0
+    assert irregular_vertices(res.quads, len(res.vertices)) == {}
