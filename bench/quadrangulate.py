@@ -8,7 +8,8 @@
    Instant Meshes subdivides its quad-dominant output once into pure quads, so it is asked for a
    quarter of the face count to end at a similar number of quads (both counts are printed).
 2. Scaling: body remeshes with 10k … 160k triangles, both asked for about n/2 quads.
-3. Peak memory (ru_maxrss of a fresh subprocess that only loads the mesh + field and quadrangulates).
+3. Peak memory (VmHWM of a fresh subprocess that only loads the mesh + field and quadrangulates;
+   ru_maxrss is not used because Linux carries it over from the parent across exec).
 """
 from __future__ import annotations
 
@@ -55,17 +56,21 @@ def body_case(n: int):
 
 
 MEMORY_CHILD = """
-import resource, sys, numpy as np
+import sys, numpy as np
 sys.path[:0] = [{root!r}]
+def hwm_kb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
 from core.mesh import validate
 from core.field import FrameField
 from core.quadrangulate import quadrangulate
 d = np.load({path!r})
 mesh = validate(d["V"], d["F"])
 ff = FrameField.from_world(mesh.frames(), d["u"], d["v"])
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = hwm_kb()
 r = quadrangulate(mesh, ff, target_faces=int(d["target"]))
-print(base, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, len(r.quads))
+print(base, hwm_kb(), len(r.quads))
 """
 
 
@@ -79,12 +84,7 @@ def peak_memory(n: int) -> dict:
     return {"faces": len(mesh.faces), "quads": quads, "peak_mb": peak_kb / 1024, "after_loading_mb": base_kb / 1024}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--sizes", type=int, nargs="*", default=[10000, 20000, 40000, 80000, 160000])
-    ap.add_argument("--memory-faces", type=int, default=200000)
-    args = ap.parse_args()
-
+def gtf_rebuild() -> None:
     print("== GTF rebuild: MakeHuman body, 40k triangles, GT field from Q, no scale override")
     mesh, ff = body_case(40000)
     t_ours, result = ours(mesh, ff)
@@ -97,9 +97,11 @@ def main() -> None:
     print(f"singularities {len(result.report['singularities'])}  flipped triangles {result.report['flipped_triangles']}  closed {checks['closed']}  manifold {checks['manifold_edges']}  boundary edges {checks['boundary_edges']}")
     print("stage timings (s):", json.dumps(result.report["timings"]))
 
+
+def scaling(sizes: list[int]) -> None:
     print("\n== scaling (body remeshes, both asked for about n/2 quads)")
     print(f"{'triangles':>10} {'ours s':>8} {'quads':>7} {'IM s':>8} {'IM faces':>8} {'ratio':>6} {'ours us/(n ln n)':>22}")
-    for n in args.sizes:
+    for n in sizes:
         mesh, ff = body_case(n)
         target = len(mesh.faces) // 2
         t_ours, result = ours(mesh, ff, target_faces=target)
@@ -107,7 +109,18 @@ def main() -> None:
         nlogn = len(mesh.faces) * np.log(len(mesh.faces))
         print(f"{len(mesh.faces):>10} {t_ours:>8.2f} {len(result.quads):>7} {t_im:>8.2f} {im_faces:>8} {t_ours / t_im:>6.2f} {1e6 * t_ours / nlogn:>22.3f}")
 
-    if args.memory_faces:
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="*", default=[10000, 20000, 40000, 80000, 160000])
+    ap.add_argument("--memory-faces", type=int, default=200000)
+    ap.add_argument("--parts", nargs="*", default=["gtf", "scaling", "memory"], choices=["gtf", "scaling", "memory"])
+    args = ap.parse_args()
+    if "gtf" in args.parts:
+        gtf_rebuild()
+    if "scaling" in args.parts:
+        scaling(args.sizes)
+    if "memory" in args.parts:
         mem = peak_memory(args.memory_faces)
         print(f"\n== peak memory: {mem['faces']} triangles -> {mem['quads']} quads: {mem['peak_mb']:.0f} MB peak RSS "
               f"({mem['after_loading_mb']:.0f} MB after loading mesh and field)")
