@@ -15,7 +15,7 @@ from core.field import FrameField
 from core.mesh import MeshError, TriMesh, edge_topology
 from core.quadrangulate import energy, jacobian, matching
 from core.quadrangulate.cutgraph import build_cut
-from core.quadrangulate.rounding import reduce_system, solve_continuous, solve_rounded
+from core.quadrangulate.rounding import reduce_system, repair_flips, solve_continuous, solve_rounded
 from core.quadrangulate.seamless import build_system
 
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
@@ -25,6 +25,7 @@ FLIP_WEIGHT = 10.0
 ALIGN_WEIGHT = 64.0
 #: ... and in the faces around singular vertices, where sizes must stay put or triangles fold
 ALIGN_WEIGHT_AT_CONES = 16.0
+CONE_RINGS = 1
 #: (s,t) of the vertex that fixes the translation of a component without singular or boundary
 #: vertices: off the integers, so grid points do not land exactly on the mesh's own vertices
 PIN_OFFSET = (0.3183098861837907, 0.2718281828459045)
@@ -111,7 +112,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     P = energy.local_corners(V, F, frames.x, frames.y)
     grads, area = energy.basis_gradients(P)
     weight = np.ones(len(F))
-    align = np.where(np.isin(F, np.nonzero(singular)[0]).any(axis=1), ALIGN_WEIGHT_AT_CONES, ALIGN_WEIGHT)
+    align = alignment_weights(F, singular)
     n_wedges = int(system.S.shape[0] // 2)
     K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, target, weight, align))
     clock.stop()
@@ -119,11 +120,17 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.start("solve_and_round")
     pins = {i: PIN_OFFSET[i % 2] for i, kind in enumerate(system.integer_kind) if kind == "pin"}
     size_of = lambda z: 0.5 * float(np.abs(energy.signed_uv_areas(_corner_uv(system, z))).sum())
-    z, _, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
+    z, resolve, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
     report.update(rep)
+    flipped_faces = lambda zz: np.nonzero(energy.signed_uv_areas(_corner_uv(system, zz)) <= 0)[0]
+    report["flipped_after_rounding"] = int(len(flipped_faces(z)))
+    face_cones = lambda f: [int(v) for v in F[f] if singular[v]]
+    z, report["cone_moves"] = repair_flips(z, system.num_continuous, resolve, flipped_faces, system.cone_slots, face_cones)
+    clock.check()
     uv = _corner_uv(system, z)
     flips = energy.signed_uv_areas(uv) <= 0
     report["flipped_before_stiffening"] = int(flips.sum())
+    rhs = rhs * rep["size_correction"]
     for _ in range(FLIP_ROUNDS):
         if flips.sum() <= FLIP_SHARE * len(F):
             break
@@ -140,6 +147,16 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
     sing = np.nonzero(singular)[0]
     return Parametrization(uv=uv, r_combed=cut.r_combed, edges=m.edge, singular=sing, index4=index4[sing], scale=s, report=report)
+
+
+def alignment_weights(F: np.ndarray, singular: np.ndarray) -> np.ndarray:
+    """Per face: ALIGN_WEIGHT, or ALIGN_WEIGHT_AT_CONES within CONE_RINGS face rings of a singular vertex."""
+    near_vertex = singular.copy()
+    near_face = np.zeros(len(F), dtype=bool)
+    for _ in range(CONE_RINGS):
+        near_face = near_vertex[F].any(axis=1)
+        near_vertex[F[near_face].ravel()] = True
+    return np.where(near_face, ALIGN_WEIGHT_AT_CONES, ALIGN_WEIGHT)
 
 
 def _corner_uv(system, z: np.ndarray) -> np.ndarray:

@@ -51,8 +51,10 @@ def solve_rounded(
     check_time=lambda: None,
     size_of=None,
     target_size: float | None = None,
-) -> tuple[np.ndarray, Factor, dict]:
-    """Minimise with the unknowns from ``n_y`` on integer; returns z, the K_yy factor, a report.
+) -> tuple[np.ndarray, "callable", dict]:
+    """Minimise with the unknowns from ``n_y`` on integer; returns z, ``resolve`` and a report.
+
+    ``resolve(w)`` gives z for other integer values w (one solve with the same factor).
 
     ``preset`` maps integer-unknown positions (counted from ``n_y``) to fixed values (gauge pins).
     Least squares shrinks a non-integrable target (its curl is projected away), so with
@@ -73,7 +75,7 @@ def solve_rounded(
             lam = _size_correction(size_of(y0), target_size)
             report["size_correction"] = lam
             y0 = y0 * lam
-        return y0, factor, report
+        return y0, lambda w: y0, report
     Kyw = K[:n_y, n_y:].tocsc()
     Kww = K[n_y:, n_y:].toarray()
     schur = Kww.copy()
@@ -109,8 +111,47 @@ def solve_rounded(
         rounds += 1
         check_time()
     report["rounding_rounds"] = rounds
-    y = factor.solve(by - Kyw @ w)
-    return np.concatenate([y, w]), factor, report
+
+    def resolve(w_new: np.ndarray) -> np.ndarray:
+        return np.concatenate([factor.solve(by - Kyw @ w_new), w_new])
+
+    return resolve(w), resolve, report
+
+
+#: unit moves tried for a cone in a flipped triangle
+_MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))
+
+
+def repair_flips(z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: dict[int, int], face_cones, max_trials: int = 400) -> tuple[np.ndarray, int]:
+    """Move cones of flipped triangles by one grid unit where that lowers the number of flips.
+
+    Greedy rounding ignores geometry, so two or three cones of one triangle can land on integer
+    points that fold it. ``flipped_faces(z)`` lists flipped faces, ``face_cones(f)`` the cone
+    vertices of face f, ``cone_slots[v]`` the position of cone v's (s,t) among the integer
+    unknowns. Each trial is one solve with the existing factor. Returns z and the moves kept.
+    """
+    flipped = flipped_faces(z)
+    kept = trials = 0
+    improved = True
+    while improved and len(flipped) and trials < max_trials:
+        improved = False
+        cones = [c for f in flipped.tolist() for c in face_cones(f) if c in cone_slots]
+        for c in dict.fromkeys(cones):
+            for move in _MOVES:
+                if trials >= max_trials:
+                    break
+                w = z[n_y:].copy()
+                w[cone_slots[c] : cone_slots[c] + 2] += move
+                trial = resolve(w)
+                trials += 1
+                now = flipped_faces(trial)
+                if len(now) < len(flipped):
+                    z, flipped, improved = trial, now, True
+                    kept += 1
+                    break
+            if improved:
+                break
+    return z, kept
 
 
 def _size_correction(size: float, target: float) -> float:

@@ -37,6 +37,7 @@ class SeamlessSystem:
     num_continuous: int
     num_integer: int
     integer_kind: list = field(default_factory=list)  # "translation" / "singularity" / "pin" / "boundary" per integer unknown
+    cone_slots: dict = field(default_factory=dict)  # singular vertex -> position of its (s,t) among the integer unknowns
     report: dict = field(default_factory=dict)
 
 
@@ -301,7 +302,8 @@ def build_system(
     S = (Bp @ Pm + Bt @ T).tocsr()
     report["wedges"] = n_w
     report["chains"] = n_c
-    return SeamlessSystem(S=S, wedge_of_corner=W, num_continuous=n_y, num_integer=n_z - n_y, integer_kind=kinds, report=report)
+    cone_slots = {p: col[("W", p)] - n_y for p in free_w}
+    return SeamlessSystem(S=S, wedge_of_corner=W, num_continuous=n_y, num_integer=n_z - n_y, integer_kind=kinds, cone_slots=cone_slots, report=report)
 
 
 def _eliminate(constraints: dict[int, _Expr], cut: CutGraph, singular: np.ndarray, index4: np.ndarray) -> tuple[dict, dict]:
