@@ -110,8 +110,6 @@ def build_system(
 
     wedge_vertex = np.zeros(n_w, dtype=np.int64)
     wedge_vertex[W.ravel()] = F.ravel()
-    prim = np.full(n, -1, dtype=np.int64)
-    prim[F.ravel()] = W.ravel()
     wedge_k = np.zeros(n_w, dtype=np.int64)
     terms: list[tuple[int, int, np.ndarray]] = []  # (wedge, chain, M)
 
@@ -124,24 +122,15 @@ def build_system(
 
     node_mask = np.zeros(n, dtype=bool)
     node_mask[cut.nodes] = True
-    # chain-interior vertices: two wedges, B = R^{ρc} A + t_c
+    # chain-interior vertices: two wedges, the one right of the chain B = R^{ρc} A + t_c
+    interior_b: dict[int, int] = {}
+    forward = dir_of[cut_ids] > 0
     for end in (0, 1):
-        p = ends[end]
         a, b = side[end]
-        forward = dir_of[cut_ids] > 0
-        wa, wb = np.where(forward, a, b), np.where(forward, b, a)
-        sel = ~node_mask[p]
-        prim[p[sel]] = wa[sel]
-        wedge_k[wb[sel]] = rho_c[chain_of[cut_ids[sel]]]
-    interior_b = {}
-    for end in (0, 1):
-        p = ends[end]
-        a, b = side[end]
-        forward = dir_of[cut_ids] > 0
         wb = np.where(forward, b, a)
-        for w, c, is_node in zip(wb.tolist(), chain_of[cut_ids].tolist(), node_mask[p].tolist()):
-            if not is_node:
-                interior_b[w] = c
+        sel = ~node_mask[ends[end]]
+        wedge_k[wb[sel]] = rho_c[chain_of[cut_ids[sel]]]
+        interior_b.update(zip(wb[sel].tolist(), chain_of[cut_ids[sel]].tolist()))
     for w, c in interior_b.items():
         terms.append((w, c, _I))
 
@@ -161,7 +150,6 @@ def build_system(
             tau = _Expr({("t", c): _I.copy()}) if dir_of[e] > 0 else _Expr({("t", c): -rotation_powers(r)})
             arcs.append((a, b, r, tau))
         start = arcs[0][0]
-        prim[p] = start
         known = {start: (0, _Expr())}
         closure = _Expr()
         pending = deque(range(len(arcs)))
@@ -221,7 +209,7 @@ def build_system(
     free_t = [c for c in range(n_c) if ("t", c) not in subs]
     free_w = [p for p in np.nonzero(singular)[0].tolist() if ("W", p) not in subs]
     pins = _pins(F, singular, boundary_vertex, cut)
-    beta_coord, n_beta, beta_vertex_coord = _boundary_chains(V, F, topo, jac, W, prim, boundary_vertex, cut, m)
+    beta_coord, n_beta, beta_vertex_coord = _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m)
     report["boundary_chains"] = n_beta
     report["pinned_vertices"] = len(pins)
 
@@ -405,7 +393,7 @@ def _pins(F: np.ndarray, singular: np.ndarray, boundary_vertex: np.ndarray, cut:
     return pins
 
 
-def _boundary_chains(V, F, topo, jac, W, prim, boundary_vertex, cut, m) -> tuple[list[int], int, list[tuple[int, int]]]:
+def _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m) -> tuple[list[int], int, list[tuple[int, int]]]:
     """Boundary edges grouped into chains along which one parameter is constant.
 
     Returns, per constrained (vertex, coordinate), the chain index, the number of chains, and the
