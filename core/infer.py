@@ -73,7 +73,7 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
 @torch.no_grad()
 def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World-space (u, v) per face of a mesh at the network's resolution, in mesh units."""
-    mi = prepare(vertices, faces, model.config.spiral_length)
+    mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
     out = model(mi).double().numpy() * mi.scale
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:])

@@ -29,12 +29,16 @@ class NetworkConfig:
     """Widths and switches of :class:`FrameFieldNet` (stored in checkpoints)."""
 
     spiral_length: int = DEFAULT_LENGTH
+    #: vertex spirals start at the neighbour most along this direction (None: storage order)
+    spiral_reference: tuple[float, ...] | None = None
     vertex_widths: tuple[int, ...] = (16, 32, 64)
     triangle_width: int = 128
     global_widths: tuple[int, ...] = (32, 32, 64, 64, 128)
     head_widths: tuple[int, ...] = (256, 128)
     use_global: bool = True
     use_local: bool = True
+    #: spiral-centred positions are multiplied by this (unit-area mesh: edges ~0.017 at 8000 faces -> ~1)
+    local_position_scale: float = 50.0
     #: network outputs are multiples of this length (unit-area mesh units); GT edges are ~0.008
     size_unit: float = 0.01
     #: predict 3D vectors and project them into the face frame (else predict local 2D directly)
@@ -125,13 +129,13 @@ def normalisation(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     return (fr.p * fr.area[:, None]).sum(0) / total, float(np.sqrt(total))
 
 
-def prepare(vertices: np.ndarray, faces: np.ndarray, spiral_length: int = DEFAULT_LENGTH) -> MeshInput:
+def prepare(vertices: np.ndarray, faces: np.ndarray, spiral_length: int = DEFAULT_LENGTH, spiral_reference=None) -> MeshInput:
     """Normalise a mesh and compute its spirals, normals and frames for the network."""
     vertices = np.asarray(vertices, np.float64)
     faces = np.asarray(faces, np.int64)
     center, scale = normalisation(vertices, faces)
     V = (vertices - center) / scale
-    vs, ts = spirals(faces, len(V), spiral_length)
+    vs, ts = spirals(faces, len(V), spiral_length, V, spiral_reference)
     fr = face_frames(V, faces)
     t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
     return MeshInput(t(V), t(vertex_normals(V, faces)), torch.as_tensor(vs), torch.as_tensor(ts),
@@ -201,11 +205,12 @@ class FrameFieldNet(nn.Module):
     def local_features(self, mesh: MeshInput, tri_spirals: torch.Tensor, barycenters: torch.Tensor) -> torch.Tensor:
         vs = mesh.vertex_spirals
         pos, nrm = mesh.positions, mesh.normals
-        h = torch.cat([pos[vs] - pos[:, None, :], nrm[vs]], 2)
+        c = self.config.local_position_scale
+        h = torch.cat([(pos[vs] - pos[:, None, :]) * c, nrm[vs]], 2)
         h = self.vertex_layers[0](h)
         for layer in self.vertex_layers[1:]:
             h = layer(h[vs])
-        gathered = torch.cat([h[tri_spirals], pos[tri_spirals] - barycenters[:, None, :]], 2)
+        gathered = torch.cat([h[tri_spirals], (pos[tri_spirals] - barycenters[:, None, :]) * c], 2)
         return self.triangle_layer(gathered)
 
 

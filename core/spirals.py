@@ -168,6 +168,37 @@ def _triangle_spirals(faces, ring_off, ring, num_vertices, k):
     return out
 
 
+def _start_towards(ring_off: np.ndarray, ring: np.ndarray, faces: np.ndarray, vertices: np.ndarray, reference) -> np.ndarray:
+    """Rotate every closed one-ring to start at the neighbour pointing most along ``reference``.
+
+    The spiral's start is otherwise arbitrary (storage order); starting towards a fixed
+    direction makes the k spiral slots mean the same thing at every vertex. Rings of
+    boundary vertices (open fans) keep their start on the boundary.
+    """
+    n = len(ring_off) - 1
+    sizes = np.diff(ring_off)
+    closed = sizes == np.bincount(faces.ravel(), minlength=n)
+    centre = np.repeat(np.arange(n), sizes)
+    d = vertices[ring] - vertices[centre]
+    score = (d @ np.asarray(reference, np.float64)) / np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+    order = np.lexsort((-score, centre))
+    shift = np.zeros(n, np.int64)
+    has = sizes > 0
+    shift[has] = order[ring_off[:-1][has]] - ring_off[:-1][has]
+    shift[~closed] = 0
+    j = np.arange(len(ring)) - ring_off[centre]
+    return ring[ring_off[centre] + (j + shift[centre]) % np.maximum(sizes[centre], 1)]
+
+
+def _rings(faces: np.ndarray, num_vertices: int, vertices, reference) -> tuple[np.ndarray, np.ndarray]:
+    off, ring = _one_rings(faces, int(num_vertices))
+    if reference is not None:
+        if vertices is None:
+            raise ValueError("a spiral reference direction needs the vertex positions")
+        ring = _start_towards(off, ring, faces, np.asarray(vertices, np.float64), reference)
+    return off, ring
+
+
 def one_rings(faces: np.ndarray, num_vertices: int) -> list[np.ndarray]:
     """Counter-clockwise one-ring of every vertex (for inspection and tests)."""
     off, ring = _one_rings(np.ascontiguousarray(faces, np.int64), int(num_vertices))
@@ -188,8 +219,13 @@ def triangle_spirals(faces: np.ndarray, num_vertices: int, k: int = DEFAULT_LENG
     return _triangle_spirals(faces, off, ring, int(num_vertices), int(k))
 
 
-def spirals(faces: np.ndarray, num_vertices: int, k: int = DEFAULT_LENGTH) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex and triangle spirals sharing one one-ring computation."""
+def spirals(faces: np.ndarray, num_vertices: int, k: int = DEFAULT_LENGTH, vertices: np.ndarray | None = None,
+            reference=None) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex and triangle spirals sharing one one-ring computation.
+
+    With ``vertices`` and a ``reference`` direction, every interior vertex's spiral
+    starts at the neighbour that points most along it (see :func:`_start_towards`).
+    """
     faces = np.ascontiguousarray(faces, np.int64)
-    off, ring = _one_rings(faces, int(num_vertices))
+    off, ring = _rings(faces, num_vertices, vertices, reference)
     return _vertex_spirals(off, ring, int(num_vertices), int(k)), _triangle_spirals(faces, off, ring, int(num_vertices), int(k))

@@ -6,6 +6,8 @@ import torch
 from core.network import CONFIGS, FrameFieldNet, NetworkConfig, named_config, num_parameters, prepare
 from meshes import sphere, torus
 
+torch.set_num_threads(1)
+
 
 @pytest.fixture(scope="module")
 def torus_input():

@@ -88,3 +88,19 @@ def test_32k_vertices_in_seconds():
     assert time.perf_counter() - t < 5.0
     assert vs.shape == (len(V), 20) and ts.shape == (len(F), 20)
     assert all(len(set(r)) == 20 for r in vs[::997])
+
+
+def test_reference_direction_picks_the_spiral_start():
+    V, F = sphere(3)
+    plain, _ = spirals(F, len(V))
+    up, _ = spirals(F, len(V), vertices=V, reference=(0.0, 0.0, 1.0))
+    # same rings, same turn, different start: the first neighbour points most upwards
+    rings = one_rings(F, len(V))
+    assert all(set(a[: 1 + len(r)]) == set(b[: 1 + len(r)]) for a, b, r in zip(plain, up, rings))
+    d = V[up[:, 1]] - V
+    cos = d[:, 2] / np.linalg.norm(d, axis=1)
+    for v in range(0, len(V), 50):
+        dv = V[rings[v]] - V[v]
+        assert cos[v] == pytest.approx((dv[:, 2] / np.linalg.norm(dv, axis=1)).max())
+    with pytest.raises(ValueError):
+        spirals(F, len(V), reference=(0.0, 0.0, 1.0))

@@ -68,7 +68,7 @@ def split_files(data_dir: str | Path, split: str) -> list[Path]:
     return [f for f in files if f.is_file()]
 
 
-def load_sample(path: str | Path, spiral_length: int) -> Sample:
+def load_sample(path: str | Path, spiral_length: int, spiral_reference=None) -> Sample:
     """Read one .npz and prepare its network input and normalised targets."""
     with np.load(path, allow_pickle=False) as z:
         V = np.asarray(z["tri_vertices"], np.float64)
@@ -76,7 +76,7 @@ def load_sample(path: str | Path, spiral_length: int) -> Sample:
         gu = np.asarray(z["gt_local_u"], np.float64)
         gv = np.asarray(z["gt_local_v"], np.float64)
         subject = str(z["subject"]) if "subject" in z.files else ""
-    mesh = prepare(V, F, spiral_length)
+    mesh = prepare(V, F, spiral_length, spiral_reference)
     target = torch.as_tensor(np.concatenate([gu, gv], 1) / mesh.scale, dtype=torch.float32)
     return Sample(Path(path).stem, mesh, target, subject)
 
@@ -84,13 +84,14 @@ def load_sample(path: str | Path, spiral_length: int) -> Sample:
 class SampleCache:
     """Samples prepared on first use and kept in memory."""
 
-    def __init__(self, spiral_length: int):
+    def __init__(self, spiral_length: int, spiral_reference=None):
         self.spiral_length = spiral_length
+        self.spiral_reference = spiral_reference
         self._cache: dict[Path, Sample] = {}
 
     def get(self, path: Path) -> Sample:
         if path not in self._cache:
-            self._cache[path] = load_sample(path, self.spiral_length)
+            self._cache[path] = load_sample(path, self.spiral_length, self.spiral_reference)
         return self._cache[path]
 
     def try_get(self, path: Path) -> Sample | None:

@@ -36,6 +36,7 @@ CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
 @dataclass
 class TrainOptions:
     data: str
+    val_data: str | None = None
     out: str = "runs/default"
     config: str = "small"
     epochs: int = 20
@@ -48,6 +49,7 @@ class TrainOptions:
     rotate_degrees: float = 0.0
     no_global: bool = False
     no_local: bool = False
+    spiral_reference: tuple[float, float, float] | None = None
     init: str | None = None
     max_train: int | None = None
     max_steps: int | None = None
@@ -126,6 +128,8 @@ def train(options: TrainOptions) -> dict:
         overrides["use_global"] = False
     if options.no_local:
         overrides["use_local"] = False
+    if options.spiral_reference is not None:
+        overrides["spiral_reference"] = tuple(float(c) for c in options.spiral_reference)
     config = named_config(options.config, **overrides)
     model = FrameFieldNet(config)
     if options.init:
@@ -140,7 +144,7 @@ def train(options: TrainOptions) -> dict:
     loss_fn = FrameLoss.named(options.loss, options.kappa, options.size_weight)
     opt = torch.optim.Adam(model.parameters(), lr=options.lr, betas=(0.9, 0.999))
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=options.lr_decay)
-    cache = SampleCache(config.spiral_length)
+    cache = SampleCache(config.spiral_length, config.spiral_reference)
 
     out = Path(options.out)
     is_main = rank == 0
@@ -158,7 +162,10 @@ def train(options: TrainOptions) -> dict:
     try:
         for epoch in range(1, options.epochs + 1):
             # re-read the manifest each epoch: the dataset may still be growing
-            train_files, val_files = _split_for_training(options.data)
+            if options.val_data:
+                train_files, val_files = split_files(options.data, "train"), split_files(options.val_data, "val")
+            else:
+                train_files, val_files = _split_for_training(options.data)
             if options.max_train:
                 train_files = train_files[: options.max_train]
             if not train_files:

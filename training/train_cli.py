@@ -12,6 +12,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("train", help="train the frame-field network on a dataset built by `quadfield dataset`")
     p.add_argument("--data", required=True, help="dataset directory with manifest.json")
+    p.add_argument("--val-data", default=None, help="take the val split from this dataset directory instead")
     p.add_argument("--config", choices=sorted(CONFIGS), default="small")
     p.add_argument("--epochs", type=int, default=20)
     p.add_argument("--loss", choices=LOSS_NAMES, default="vm-rel")
@@ -24,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rotate", type=float, default=0.0, help="augmentation: random rotation up to this many degrees")
     p.add_argument("--no-global", action="store_true", help="ablation: drop the PointNet branch")
     p.add_argument("--no-local", action="store_true", help="ablation: drop the SpiralNet branch")
+    p.add_argument("--spiral-reference", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="start vertex spirals at the neighbour most along this direction (default: the config's)")
     p.add_argument("--init", default=None, help="start from this checkpoint's weights")
     p.add_argument("--max-train", type=int, default=None, help="use at most this many training meshes")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
@@ -48,9 +51,9 @@ def _cmd_train(args) -> int:
     from training.train import TrainOptions, train
 
     options = TrainOptions(
-        data=args.data, out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
+        data=args.data, val_data=args.val_data, out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
         size_weight=args.size_weight, lr=args.lr, lr_decay=args.lr_decay, faces_per_step=args.faces_per_step,
-        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, init=args.init,
+        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, init=args.init,
         max_train=args.max_train, max_steps=args.max_steps, epoch_steps=args.epoch_steps, threads=args.threads, seed=args.seed,
         progress=not args.no_progress,
     )

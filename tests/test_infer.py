@@ -1,0 +1,128 @@
+"""Inference: checkpoint loading, resampling, transfer to the input's faces, CLI, shipped model."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint, predict, transfer
+from core.mesh import MeshError, TriMesh, face_frames, validate
+from core.network import FrameFieldNet, named_config
+from meshes import grid, sphere, torus
+
+torch.set_num_threads(1)
+
+
+def save_random_checkpoint(path: Path, target_faces: int) -> FrameFieldNet:
+    from training.train import TrainOptions, save_checkpoint
+
+    torch.manual_seed(0)
+    model = FrameFieldNet(named_config("small", target_faces=target_faces))
+    save_checkpoint(path, model, {"mean_angle_deg": 1.0}, "abc", TrainOptions(data="none"), 1, 1)
+    return model
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ck") / "model.pt"
+    save_random_checkpoint(path, target_faces=800)
+    return path
+
+
+def test_load_checkpoint_returns_model_and_metadata(ckpt):
+    model, meta = load_checkpoint(ckpt)
+    assert not model.training
+    assert meta["manifest_sha256"] == "abc" and meta["metrics"]["mean_angle_deg"] == 1.0
+    assert meta["config"]["target_faces"] == 800 and meta["parameters"] > 0
+    assert "state_dict" not in meta
+
+
+def test_bad_checkpoints_are_clear_errors(tmp_path):
+    with pytest.raises(MeshError) as e:
+        load_checkpoint(tmp_path / "missing.pt")
+    assert e.value.code == "checkpoint_not_found"
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(MeshError) as e:
+        load_checkpoint(junk)
+    assert e.value.code == "invalid_checkpoint"
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    with pytest.raises(MeshError) as e:
+        load_checkpoint(foreign)
+    assert e.value.code == "invalid_checkpoint"
+
+
+def test_any_resolution_gets_a_frame_per_input_face(ckpt):
+    V, F = torus(40, 20)  # 1600 faces: resampled to about 800 and transferred back
+    mesh = validate(V, F)
+    ff = learned_field(mesh, ckpt)
+    assert ff.num_faces == mesh.num_faces
+    assert np.isfinite(ff.local_u).all() and np.isfinite(ff.local_v).all()
+    # world vectors lie in each input face's tangent plane
+    n = mesh.frames().n
+    assert np.abs((ff.u * n).sum(1)).max() < 1e-9 and np.linalg.norm(ff.u, axis=1).min() > 0
+
+
+def test_near_resolution_inputs_are_used_as_they_are(ckpt):
+    V, F = torus(28, 14)  # 784 faces, within the tolerance of 800
+    mesh = validate(V, F)
+    model, _ = load_checkpoint(ckpt)
+    u, v = predict(model, mesh.vertices, mesh.faces)
+    ff = learned_field(mesh, ckpt)
+    assert np.allclose(ff.u, u) and np.allclose(ff.v, v)
+
+
+def test_prediction_scales_with_the_mesh(ckpt):
+    model, _ = load_checkpoint(ckpt)
+    V, F = sphere(2)
+    u1, v1 = predict(model, V, F)
+    u2, v2 = predict(model, 10.0 * V + 3.0, F)
+    assert np.allclose(u2, 10.0 * u1, rtol=1e-4, atol=1e-6) and np.allclose(v2, 10.0 * v1, rtol=1e-4, atol=1e-6)
+
+
+def test_transfer_takes_the_closest_face():
+    # coarse 4×4 grid of unit cells whose u encodes the cell column; a finer grid of the same square
+    V, F = grid(4, 4, quads=False)
+    src_u = np.zeros((len(F), 3))
+    src_u[:, 0] = np.floor(face_frames(V, F).p[:, 0]) + 0.5
+    fine = TriMesh(grid(8, 8, quads=False)[0] * 0.5, grid(8, 8, quads=False)[1])
+    ff = transfer(V, F, src_u, src_u, fine)
+    assert np.allclose(ff.u[:, 0], np.floor(fine.frames().p[:, 0]) + 0.5)
+    assert np.allclose(ff.u[:, 1:], 0.0)
+
+
+def test_shipped_checkpoint_loads_and_is_small():
+    assert DEFAULT_CHECKPOINT.is_file(), "models/default.pt must be committed"
+    assert DEFAULT_CHECKPOINT.stat().st_size <= 25 * 2**20
+    ckpt = torch.load(DEFAULT_CHECKPOINT, weights_only=True)
+    assert ckpt["format"] == "quadfield.checkpoint/1" and "metrics" in ckpt and ckpt["manifest_sha256"]
+    model, meta = load_checkpoint()
+    assert meta["path"] == str(DEFAULT_CHECKPOINT.resolve())
+
+
+def test_cli_field_learned_with_the_default_checkpoint(tmp_path):
+    from core.cli import main
+    from core.quadmesh import write_obj
+
+    V, F = torus(30, 15)
+    write_obj(tmp_path / "t.obj", V, F)
+    with pytest.raises(SystemExit) as e:
+        main([ "field", str(tmp_path / "t.obj"), "-o", str(tmp_path / "f.json"), "--method", "learned"])
+    assert e.value.code == 0
+    obj = json.loads((tmp_path / "f.json").read_text())
+    assert obj["schema"] == "quadfield.frame_field/1" and obj["num_faces"] == len(F)
+
+
+def test_cli_reports_a_missing_checkpoint_in_one_line(tmp_path, capsys):
+    from core.cli import main
+    from core.quadmesh import write_obj
+
+    V, F = torus(12, 6)
+    write_obj(tmp_path / "t.obj", V, F)
+    with pytest.raises(SystemExit) as e:
+        main(["field", str(tmp_path / "t.obj"), "-o", str(tmp_path / "f.json"), "--checkpoint", str(tmp_path / "nope.pt")])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "checkpoint_not_found" in err and "\n" not in err
