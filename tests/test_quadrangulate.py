@@ -111,6 +111,23 @@ def test_grid_with_boundary_gives_clean_boundary():
     assert (val == 2).sum() == 4  # the four corners
 
 
+def test_open_cylinder_boundaries_lie_on_iso_lines():
+    """An annulus: the cut must run from one boundary to the other, and both stay clean."""
+    n, h = 32, 10
+    i, j = np.meshgrid(np.arange(n), np.arange(h + 1), indexing="ij")
+    V = np.stack([np.cos(2 * np.pi * i / n), np.sin(2 * np.pi * i / n), j * (2 * np.pi / n)], -1).reshape(-1, 3)
+    idx = lambda a, b: (a % n) * (h + 1) + b
+    a, b = np.meshgrid(np.arange(n), np.arange(h), indexing="ij")
+    Q = np.stack([idx(a, b), idx(a + 1, b), idx(a + 1, b + 1), idx(a, b + 1)], -1).reshape(-1, 4)
+    mesh = validate(*isotropic_remesh(V, np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]]), 1500))
+    result = quadrangulate(mesh, gt_field(mesh.vertices, mesh.faces, V, Q))
+    topo = _check_valid(mesh, result, closed=False)
+    assert topo["euler_characteristic"] == 0
+    assert topo["boundary_edges"] == 2 * n
+    assert _irregular_counts(result) == {}
+    assert len(result.quads) == n * h
+
+
 def test_parametrization_satisfies_the_extraction_contract(cube_case):
     mesh, ff = cube_case
     p = parametrize(mesh, ff)

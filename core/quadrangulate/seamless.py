@@ -140,6 +140,8 @@ def build_system(
         for end in (0, 1):
             incident.setdefault(int(ends[end][j]), []).append((j, end))
     constraints: dict[int, _Expr] = {}
+    boundary_wedges = _boundary_wedges(F, topo, W)
+    node_primary: dict[int, int] = {}
     for p in cut.nodes.tolist():
         arcs = []
         for j, end in incident[p]:
@@ -149,7 +151,10 @@ def build_system(
             c = int(chain_of[e])
             tau = _Expr({("t", c): _I.copy()}) if dir_of[e] > 0 else _Expr({("t", c): -rotation_powers(r)})
             arcs.append((a, b, r, tau))
-        start = arcs[0][0]
+        # on the boundary the primary copy is one that holds a boundary edge, so that edge's
+        # iso-line constraint applies to the vertex's own unknowns
+        start = next((w for w in boundary_wedges.get(p, []) if any(w in arc[:2] for arc in arcs)), arcs[0][0])
+        node_primary[p] = start
         known = {start: (0, _Expr())}
         closure = _Expr()
         pending = deque(range(len(arcs)))
@@ -209,7 +214,7 @@ def build_system(
     free_t = [c for c in range(n_c) if ("t", c) not in subs]
     free_w = [p for p in np.nonzero(singular)[0].tolist() if ("W", p) not in subs]
     pins = _pins(F, singular, boundary_vertex, cut)
-    beta_coord, n_beta, beta_vertex_coord = _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m)
+    beta_coord, n_beta, beta_vertex_coord = _boundary_chains(V, F, topo, jac, W, node_primary)
     report["boundary_chains"] = n_beta
     report["pinned_vertices"] = len(pins)
 
@@ -393,11 +398,25 @@ def _pins(F: np.ndarray, singular: np.ndarray, boundary_vertex: np.ndarray, cut:
     return pins
 
 
-def _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m) -> tuple[list[int], int, list[tuple[int, int]]]:
+def _boundary_wedges(F: np.ndarray, topo: dict, W: np.ndarray) -> dict[int, list[int]]:
+    """Per boundary vertex, the wedges of its corners in faces with a boundary edge at it."""
+    edges, ef = topo["edges"], topo["edge_faces"]
+    bnd = np.nonzero((ef < 0).any(axis=1))[0]
+    face = ef[bnd].max(axis=1)
+    out: dict[int, list[int]] = {}
+    for end in (0, 1):
+        p = edges[bnd, end]
+        for v, w in zip(p.tolist(), W.ravel()[corner_of(F, face, p)].tolist()):
+            out.setdefault(v, []).append(w)
+    return out
+
+
+def _boundary_chains(V, F, topo, jac, W, node_primary: dict[int, int]) -> tuple[list[int], int, list[tuple[int, int]]]:
     """Boundary edges grouped into chains along which one parameter is constant.
 
     Returns, per constrained (vertex, coordinate), the chain index, the number of chains, and the
-    (vertex, coordinate) list. Vertices on the cut are left free.
+    (vertex, coordinate) list. A vertex where the cut meets the boundary is constrained only by
+    the boundary edge in its primary copy, and chains end there.
     """
     edges, ef = topo["edges"], topo["edge_faces"]
     bnd = np.nonzero((ef < 0).any(axis=1))[0]
@@ -412,9 +431,8 @@ def _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m) -> tuple[list[int
     d = np.stack([(d3 * fr.x[face]).sum(1), (d3 * fr.y[face]).sum(1)], axis=1)
     delta = np.einsum("kij,kj->ki", jac[face], d)
     coord = np.argmin(np.abs(delta), axis=1)
-    cut_deg = np.zeros(len(V), dtype=np.int64)
-    cut_e = m.edge[cut.is_cut]
-    np.add.at(cut_deg, edges[cut_e].ravel(), 1)
+    on_cut = np.zeros(len(V), dtype=bool)
+    on_cut[list(node_primary)] = True
     # vertex -> its boundary edges
     vert = np.concatenate([a, b])
     eid = np.concatenate([np.arange(len(bnd)), np.arange(len(bnd))])
@@ -422,8 +440,7 @@ def _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m) -> tuple[list[int
     vert, eid = vert[order], eid[order]
     starts = np.searchsorted(vert, np.arange(len(V) + 1))
     count = np.diff(starts)
-    ok = (count == 2) & (cut_deg == 0)
-    pv = np.nonzero(ok)[0]
+    pv = np.nonzero((count == 2) & ~on_cut)[0]
     e1, e2 = eid[starts[pv]], eid[starts[pv] + 1]
     same = coord[e1] == coord[e2]
     graph = sp.coo_matrix((np.ones(int(same.sum())), (e1[same], e2[same])), shape=(len(bnd), len(bnd)))
@@ -432,6 +449,12 @@ def _boundary_chains(V, F, topo, jac, boundary_vertex, cut, m) -> tuple[list[int
     for p, x, y in zip(pv.tolist(), e1.tolist(), e2.tolist()):
         for e in (x, y):
             constrained.setdefault((p, int(coord[e])), int(label[e]))
+    for p in np.nonzero((count == 2) & on_cut)[0].tolist():
+        for e in eid[starts[p] : starts[p] + 2].tolist():
+            corner = corner_of(F, face[e : e + 1], np.array([p]))[0]
+            if W.ravel()[corner] == node_primary[p]:
+                constrained.setdefault((p, int(coord[e])), int(label[e]))
+                break
     pairs, chain_ids = list(constrained), list(constrained.values())
     # renumber chains that constrain at least one vertex
     used = sorted(set(chain_ids))
