@@ -124,8 +124,8 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     report.update(rep)
     flipped_faces = lambda zz: np.nonzero(energy.signed_uv_areas(_corner_uv(system, zz)) <= 0)[0]
     report["flipped_after_rounding"] = int(len(flipped_faces(z)))
-    face_cones = lambda f: [int(v) for v in F[f] if singular[v]]
-    z, report["cone_moves"] = repair_flips(z, system.num_continuous, resolve, flipped_faces, system.cone_slots, face_cones)
+    moves = lambda zz, faces: _unfolding_moves(system, F, zz, faces)
+    z, report["cone_moves"] = repair_flips(z, system.num_continuous, resolve, flipped_faces, system.cone_slots, moves)
     clock.check()
     uv = _corner_uv(system, z)
     flips = energy.signed_uv_areas(uv) <= 0
@@ -157,6 +157,35 @@ def alignment_weights(F: np.ndarray, singular: np.ndarray) -> np.ndarray:
         near_face = near_vertex[F].any(axis=1)
         near_vertex[F[near_face].ravel()] = True
     return np.where(near_face, ALIGN_WEIGHT_AT_CONES, ALIGN_WEIGHT)
+
+
+_UNIT_MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))
+
+
+def _unfolding_moves(system, F: np.ndarray, z: np.ndarray, faces: np.ndarray) -> list[tuple[int, tuple[int, int]]]:
+    """(cone, unit move) pairs that grow the signed uv area of a flipped face, largest gain first.
+
+    The gain is the area's gradient at the cone's corner times the corner's direct response to
+    the move (a column pair of the wedge map S), before the rest of the map re-settles.
+    """
+    uv = _corner_uv(system, z)
+    n_y = system.num_continuous
+    gains: dict = {}
+    for f in faces.tolist():
+        for i in range(3):
+            c = int(F[f, i])
+            if c not in system.cone_slots:
+                continue
+            a, b = uv[f, (i + 1) % 3], uv[f, (i + 2) % 3]
+            grad = np.array([a[1] - b[1], b[0] - a[0]])  # ∂(2·area)/∂uv_i
+            w = int(system.wedge_of_corner[f, i])
+            col = n_y + system.cone_slots[c]
+            response = system.S[[2 * w, 2 * w + 1]][:, [col, col + 1]].toarray()
+            for move in _UNIT_MOVES:
+                gain = float(grad @ (response @ np.asarray(move, float)))
+                if gain > 0:
+                    gains[(c, move)] = max(gains.get((c, move), 0.0), gain)
+    return sorted(gains, key=lambda k: -gains[k])
 
 
 def _corner_uv(system, z: np.ndarray) -> np.ndarray:

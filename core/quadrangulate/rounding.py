@@ -118,38 +118,35 @@ def solve_rounded(
     return resolve(w), resolve, report
 
 
-#: unit moves tried for a cone in a flipped triangle
-_MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))
-
-
-def repair_flips(z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: dict[int, int], face_cones, max_trials: int = 400) -> tuple[np.ndarray, int]:
+def repair_flips(z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: dict[int, int], candidate_moves, max_trials: int = 48) -> tuple[np.ndarray, int]:
     """Move cones of flipped triangles by one grid unit where that lowers the number of flips.
 
     Greedy rounding ignores geometry, so two or three cones of one triangle can land on integer
-    points that fold it. ``flipped_faces(z)`` lists flipped faces, ``face_cones(f)`` the cone
-    vertices of face f, ``cone_slots[v]`` the position of cone v's (s,t) among the integer
-    unknowns. Each trial is one solve with the existing factor. Returns z and the moves kept.
+    points that fold it. ``flipped_faces(z)`` lists flipped faces; ``candidate_moves(z, faces)``
+    lists (cone vertex, unit move) pairs, most promising first; ``cone_slots[v]`` is the
+    position of cone v's (s,t) among the integer unknowns. Each trial is one solve with the
+    existing factor, at most ``max_trials``. Returns z and the number of moves kept.
     """
     flipped = flipped_faces(z)
     kept = trials = 0
-    improved = True
-    while improved and len(flipped) and trials < max_trials:
-        improved = False
-        cones = [c for f in flipped.tolist() for c in face_cones(f) if c in cone_slots]
-        for c in dict.fromkeys(cones):
-            for move in _MOVES:
-                if trials >= max_trials:
-                    break
-                w = z[n_y:].copy()
-                w[cone_slots[c] : cone_slots[c] + 2] += move
-                trial = resolve(w)
-                trials += 1
-                now = flipped_faces(trial)
-                if len(now) < len(flipped):
-                    z, flipped, improved = trial, now, True
-                    kept += 1
-                    break
-            if improved:
+    tried: set = set()
+    while len(flipped) and trials < max_trials:
+        candidates = [cm for cm in candidate_moves(z, flipped) if cm not in tried]
+        if not candidates:
+            break
+        for c, move in candidates:
+            if trials >= max_trials:
+                break
+            tried.add((c, move))
+            w = z[n_y:].copy()
+            w[cone_slots[c] : cone_slots[c] + 2] += move
+            trial = resolve(w)
+            trials += 1
+            now = flipped_faces(trial)
+            if len(now) < len(flipped):
+                z, flipped = trial, now
+                kept += 1
+                tried.clear()
                 break
     return z, kept
 
