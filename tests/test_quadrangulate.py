@@ -210,3 +210,20 @@ def test_cli_writes_quads(tmp_path, torus_case):
         capture_output=True, text=True, timeout=300,
     )
     assert bad.returncode == 2 and "error" in bad.stderr and "Traceback" not in bad.stderr
+    ply = subprocess.run(
+        [sys.executable, "-m", "core.cli", "quad", str(tmp_path / "t.obj"), "-o", str(tmp_path / "q.ply"), "--field", str(tmp_path / "f.json")],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert ply.returncode == 2 and ".obj" in ply.stderr and "Traceback" not in ply.stderr
+
+
+def test_cli_curvature_method(tmp_path):
+    V, F = torus()
+    write_obj(tmp_path / "t.obj", V, F)
+    proc = subprocess.run(
+        [sys.executable, "-m", "core.cli", "quad", str(tmp_path / "t.obj"), "-o", str(tmp_path / "q.obj"), "--method", "curvature", "--target-faces", "800"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    faces = [line.split() for line in (tmp_path / "q.obj").read_text().splitlines() if line.startswith("f ")]
+    assert 640 <= len(faces) <= 960 and all(len(f) == 5 for f in faces)

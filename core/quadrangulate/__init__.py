@@ -52,7 +52,7 @@ def quadrangulate(
         raise MeshError(
             "no_quads",
             "The parametrization gave no quads; the target edge length is probably larger than the mesh "
-            f"(expected about {param.report['expected_quads']:.1f} quads). Use a smaller scale or more target faces.",
+            f"(expected about {param.report['expected_quads']:.2g} quads). Use a smaller scale or more target faces.",
         )
     clock.start("cleanup")
     vertices, quads, checks = clean(mesh.vertices, mesh.faces, extracted.vertices, extracted.quads)

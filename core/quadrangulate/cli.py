@@ -22,14 +22,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_quad(args) -> int:
-    from core.cli import CliError, compute_field
+    from core.cli import compute_field
     from core.field import load_json
-    from core.mesh import load
+    from core.mesh import MeshError, load
     from core.quadmesh import write_obj
     from core.quadrangulate import quadrangulate
 
     if not str(args.output).lower().endswith(".obj"):
-        raise CliError("the output must be an .obj file (OBJ keeps quads)")
+        raise MeshError("bad_request", "The output must be an .obj file (OBJ keeps quads).")
     mesh = load(args.input)
     if args.field:
         ff = load_json(args.field, mesh.frames())
