@@ -64,11 +64,18 @@ class NetworkConfig:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in obj.items()})
 
 
+#: MakeHuman bodies are y-up: spirals start at the neighbour most "up" the surface
+UP = (0.0, 1.0, 0.0)
+
 CONFIGS: dict[str, NetworkConfig] = {
     # the paper's widths, for a GPU
-    "paper": NetworkConfig(vertex_widths=(16, 256, 512), triangle_width=1024, global_widths=(64, 64, 64, 128, 1024), head_widths=(512, 256)),
+    "paper": NetworkConfig(vertex_widths=(16, 256, 512), triangle_width=1024, global_widths=(64, 64, 64, 128, 1024),
+                           head_widths=(512, 256), spiral_reference=UP),
+    # the CPU calibration widths (1.1M parameters, ~3x slower per step than small)
+    "medium": NetworkConfig(vertex_widths=(16, 64, 128), triangle_width=256, global_widths=(32, 64, 64, 128, 256),
+                            spiral_reference=UP),
     # trains on two CPU cores
-    "small": NetworkConfig(),
+    "small": NetworkConfig(spiral_reference=UP),
 }
 
 
