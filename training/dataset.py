@@ -301,7 +301,7 @@ def _build_one(args: tuple[str, str, SampleSpec, int]) -> tuple[str, float, str 
         arrays = make_sample(load_model(makehuman), spec, faces)
         write_npz(Path(out) / spec.relpath, arrays)
         return spec.relpath, time.perf_counter() - t0, None
-    except (MeshError, ValueError, RuntimeError) as exc:
+    except Exception as exc:  # one bad sample must not stop a long build; it is reported and retried on rerun
         return spec.relpath, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}"
 
 
@@ -367,6 +367,7 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
             for k, (rel, _, err) in enumerate(results, 1):
                 if err:
                     failed.append(f"{rel}: {err}")
+                    bar.write(f"failed {rel}: {err}")
                 bar.update(1)
                 if k % MANIFEST_EVERY == 0:
                     write_manifest()  # a build still running is already usable
