@@ -77,6 +77,7 @@ def test_near_resolution_inputs_are_used_as_they_are(ckpt):
 def test_prediction_scales_with_the_mesh(ckpt):
     model, _ = load_checkpoint(ckpt)
     V, F = sphere(2)
+    V = V + np.random.default_rng(0).normal(0, 0.01, V.shape)  # no exact ties in the spiral start
     u1, v1 = predict(model, V, F)
     u2, v2 = predict(model, 10.0 * V + 3.0, F)
     assert np.allclose(u2, 10.0 * u1, rtol=1e-4, atol=1e-6) and np.allclose(v2, 10.0 * v1, rtol=1e-4, atol=1e-6)
