@@ -34,19 +34,30 @@ from core.quadrangulate.evaluate import structure_report  # noqa: E402
 from meshes import body_q, body_triangles  # noqa: E402
 
 
-def instant_meshes(V: np.ndarray, F: np.ndarray, quads: int) -> tuple[float, int]:
+class Timer:
+    """Wall-clock and CPU seconds (all threads of this process) of a block."""
+
+    def __enter__(self):
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall, self.cpu = time.perf_counter() - self.wall, time.process_time() - self.cpu
+
+
+def instant_meshes(V: np.ndarray, F: np.ndarray, quads: int) -> tuple[Timer, int]:
     """Instant Meshes for about ``quads`` pure quads (it subdivides its quad-dominant result once, ×4)."""
     import pynanoinstantmeshes as im
 
-    t = time.perf_counter()
-    _, faces = im.remesh(V.astype(np.float32), F.astype(np.uint32), -1, face_count=max(quads // 4, 1), deterministic=True)
-    return time.perf_counter() - t, int(len(faces))
+    with Timer() as t:
+        _, faces = im.remesh(V.astype(np.float32), F.astype(np.uint32), -1, face_count=max(quads // 4, 1), deterministic=True)
+    return t, int(len(faces))
 
 
 def ours(mesh, ff, **kw):
-    t = time.perf_counter()
-    result = quadrangulate(mesh, ff, **kw)
-    return time.perf_counter() - t, result
+    with Timer() as t:
+        result = quadrangulate(mesh, ff, **kw)
+    return t, result
 
 
 def body_case(n: int):
@@ -91,7 +102,11 @@ def gtf_rebuild() -> None:
     t_im, im_faces = instant_meshes(mesh.vertices, mesh.faces, len(result.quads))
     rep = structure_report(result.vertices, result.quads, *body_q())
     checks = result.report["checks"]
-    print(f"triangles {len(mesh.faces)}  ours {t_ours:.2f} s ({len(result.quads)} quads)  Instant Meshes {t_im:.2f} s ({im_faces} faces)  ratio {t_ours / t_im:.2f}x")
+    print(
+        f"triangles {len(mesh.faces)}  ours {t_ours.wall:.2f} s wall / {t_ours.cpu:.2f} s CPU ({len(result.quads)} quads)  "
+        f"Instant Meshes {t_im.wall:.2f} s wall / {t_im.cpu:.2f} s CPU ({im_faces} faces)  "
+        f"ratio {t_ours.wall / t_im.wall:.2f}x wall, {t_ours.cpu / t_im.cpu:.2f}x CPU"
+    )
     print(f"irregular vertices {rep['irregular_vertices']} (Q: {rep['reference_irregular_vertices']})  by valence {rep['irregular_by_valence']}")
     print(f"edge-flow angle to GT frame: mean {rep['edge_angle_mean_deg']:.2f} deg, median {rep['edge_angle_median_deg']:.2f}, p90 {rep['edge_angle_p90_deg']:.2f}")
     print(f"singularities {len(result.report['singularities'])}  flipped triangles {result.report['flipped_triangles']}  closed {checks['closed']}  manifold {checks['manifold_edges']}  boundary edges {checks['boundary_edges']}")
@@ -100,14 +115,17 @@ def gtf_rebuild() -> None:
 
 def scaling(sizes: list[int]) -> None:
     print("\n== scaling (body remeshes, both asked for about n/2 quads)")
-    print(f"{'triangles':>10} {'ours s':>8} {'quads':>7} {'IM s':>8} {'IM faces':>8} {'ratio':>6} {'ours us/(n ln n)':>22}")
+    print(f"{'triangles':>10} {'ours s':>8} {'ours CPU':>9} {'quads':>7} {'IM s':>8} {'IM CPU':>8} {'IM faces':>8} {'ratio':>6} {'CPU ratio':>9} {'ours CPU us/(n ln n)':>21}")
     for n in sizes:
         mesh, ff = body_case(n)
         target = len(mesh.faces) // 2
         t_ours, result = ours(mesh, ff, target_faces=target)
         t_im, im_faces = instant_meshes(mesh.vertices, mesh.faces, target)
         nlogn = len(mesh.faces) * np.log(len(mesh.faces))
-        print(f"{len(mesh.faces):>10} {t_ours:>8.2f} {len(result.quads):>7} {t_im:>8.2f} {im_faces:>8} {t_ours / t_im:>6.2f} {1e6 * t_ours / nlogn:>22.3f}")
+        print(
+            f"{len(mesh.faces):>10} {t_ours.wall:>8.2f} {t_ours.cpu:>9.2f} {len(result.quads):>7} {t_im.wall:>8.2f} {t_im.cpu:>8.2f} {im_faces:>8} "
+            f"{t_ours.wall / t_im.wall:>6.2f} {t_ours.cpu / t_im.cpu:>9.2f} {1e6 * t_ours.cpu / nlogn:>21.3f}"
+        )
 
 
 def main() -> None:

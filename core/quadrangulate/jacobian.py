@@ -41,7 +41,8 @@ def frame_matrices(local_u: np.ndarray, local_v: np.ndarray) -> tuple[np.ndarray
     lu[zero_u] = lv[zero_u]
     zero_v |= both
     det = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    v[det < 0] *= -1.0
+    clockwise = det < 0
+    v[clockwise] *= -1.0
     det = np.abs(det)
     lv = np.linalg.norm(v, axis=1)
     sine = det / np.maximum(lu * lv, 1e-300)
@@ -49,7 +50,7 @@ def frame_matrices(local_u: np.ndarray, local_v: np.ndarray) -> tuple[np.ndarray
     size_v = np.where(zero_v, lu, lv)
     v[bad] = rot90(u[bad]) * (size_v[bad] / lu[bad])[:, None]
     A = np.stack([u, v], axis=2)
-    return A, {"frames_flipped_v": int((det < 0).sum()), "frames_degenerate": int(bad.sum())}
+    return A, {"frames_flipped_v": int(clockwise.sum()), "frames_degenerate": int(bad.sum())}
 
 
 def snap_to_boundary(A: np.ndarray, boundary_face: np.ndarray, boundary_dir: np.ndarray) -> np.ndarray:

@@ -23,14 +23,12 @@ FLIP_ROUNDS = 1
 FLIP_WEIGHT = 10.0
 #: weight of alignment against size errors in the energy (see energy.wedge_normal_equations)
 ALIGN_WEIGHT = 64.0
-#: ... and in the faces around singular vertices, where sizes must stay put or triangles fold
+#: ... and within CONE_RINGS face rings of singular vertices, where sizes must stay put or triangles fold
 ALIGN_WEIGHT_AT_CONES = 16.0
 CONE_RINGS = 1
 #: (s,t) of the vertex that fixes the translation of a component without singular or boundary
 #: vertices: off the integers, so grid points do not land exactly on the mesh's own vertices
 PIN_OFFSET = (0.3183098861837907, 0.2718281828459045)
-#: stiffening runs only while more than this share of the triangles is flipped
-FLIP_SHARE = 0.0
 
 
 class StageClock:
@@ -130,13 +128,13 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     uv = _corner_uv(system, z)
     flips = energy.signed_uv_areas(uv) <= 0
     report["flipped_before_stiffening"] = int(flips.sum())
-    rhs = rhs * rep["size_correction"]
     for _ in range(FLIP_ROUNDS):
-        if flips.sum() <= FLIP_SHARE * len(F):
+        if not flips.any():
             break
         weight = np.where(flips, weight * FLIP_WEIGHT, weight)
         K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, target, weight, align))
-        z2 = solve_continuous(K, rhs, system.num_continuous, z[system.num_continuous :])
+        # the same size correction as the rounded solution (it is linear in the right-hand side)
+        z2 = solve_continuous(K, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
         uv2 = _corner_uv(system, z2)
         flips2 = energy.signed_uv_areas(uv2) <= 0
         if flips2.sum() >= flips.sum():

@@ -31,7 +31,7 @@ class Factor:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         b = np.ascontiguousarray(rhs, dtype=np.float64)
-        x = np.zeros_like(b)
+        x = np.empty_like(b)
         if self.n:
             self._chol.solve(b, x)
         return x
@@ -81,7 +81,7 @@ def solve_rounded(
     schur = Kww.copy()
     block_cols = int(np.clip(BLOCK_ENTRIES // max(n_y, 1), 16, 512))
     for start in range(0, n_w, block_cols):
-        block = Kyw[:, start : start + block_cols].toarray()
+        block = Kyw[:, start : start + block_cols].toarray(order="C")
         schur[:, start : start + block_cols] -= Kyw.T @ factor.solve(block)
         check_time()
     schur = 0.5 * (schur + schur.T)
