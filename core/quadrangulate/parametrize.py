@@ -15,7 +15,7 @@ from core.field import FrameField
 from core.mesh import MeshError, TriMesh, edge_topology
 from core.quadrangulate import energy, jacobian, matching
 from core.quadrangulate.cutgraph import build_cut
-from core.quadrangulate.rounding import reduce_system, repair_flips, solve_continuous, solve_rounded
+from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
 from core.quadrangulate.seamless import build_system
 
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
@@ -118,7 +118,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.start("solve_and_round")
     pins = {i: PIN_OFFSET[i % 2] for i, kind in enumerate(system.integer_kind) if kind == "pin"}
     size_of = lambda z: 0.5 * float(np.abs(energy.signed_uv_areas(_corner_uv(system, z))).sum())
-    z, resolve, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
+    z, resolve, factor, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
     report.update(rep)
     flipped_faces = lambda zz: np.nonzero(energy.signed_uv_areas(_corner_uv(system, zz)) <= 0)[0]
     report["flipped_after_rounding"] = int(len(flipped_faces(z)))
@@ -131,10 +131,13 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     for _ in range(FLIP_ROUNDS):
         if not flips.any():
             break
-        weight = np.where(flips, weight * FLIP_WEIGHT, weight)
-        K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, target, weight, align))
+        fl = np.nonzero(flips)[0]
+        extra = (FLIP_WEIGHT - 1.0) * weight[fl]
+        weight[fl] *= FLIP_WEIGHT
+        dK, drhs = reduce_system(system.S, *energy.wedge_normal_equations(grads[fl], area[fl], system.wedge_of_corner[fl], n_wedges, target[fl], extra, align[fl]))
+        K, rhs = (K + dK).tocsr(), rhs + drhs
         # the same size correction as the rounded solution (it is linear in the right-hand side)
-        z2 = solve_continuous(K, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
+        z2 = solve_perturbed(factor, K, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
         uv2 = _corner_uv(system, z2)
         flips2 = energy.signed_uv_areas(uv2) <= 0
         if flips2.sum() >= flips.sum():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from cholespy import CholeskySolverD, MatrixType
 
 #: share of the still-free integer unknowns rounded per round
@@ -51,8 +52,8 @@ def solve_rounded(
     check_time=lambda: None,
     size_of=None,
     target_size: float | None = None,
-) -> tuple[np.ndarray, "callable", dict]:
-    """Minimise with the unknowns from ``n_y`` on integer; returns z, ``resolve`` and a report.
+) -> tuple[np.ndarray, "callable", Factor, dict]:
+    """Minimise with the unknowns from ``n_y`` on integer; returns z, ``resolve``, the K_yy factor, a report.
 
     ``resolve(w)`` gives z for other integer values w (one solve with the same factor).
 
@@ -75,7 +76,7 @@ def solve_rounded(
             lam = _size_correction(size_of(y0), target_size)
             report["size_correction"] = lam
             y0 = y0 * lam
-        return y0, lambda w: y0, report
+        return y0, lambda w: y0, factor, report
     Kyw = K[:n_y, n_y:].tocsc()
     Kww = K[n_y:, n_y:].toarray()
     schur = Kww.copy()
@@ -115,7 +116,7 @@ def solve_rounded(
     def resolve(w_new: np.ndarray) -> np.ndarray:
         return np.concatenate([factor.solve(by - Kyw @ w_new), w_new])
 
-    return resolve(w), resolve, report
+    return resolve(w), resolve, factor, report
 
 
 def repair_flips(z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: dict[int, int], candidate_moves, max_trials: int = 48) -> tuple[np.ndarray, int]:
@@ -158,8 +159,14 @@ def _size_correction(size: float, target: float) -> float:
     return float(np.sqrt(target / size))
 
 
-def solve_continuous(K: sp.csr_matrix, rhs: np.ndarray, n_y: int, w: np.ndarray) -> np.ndarray:
-    """Re-solve the continuous unknowns with the integer ones fixed (after reweighting)."""
-    factor = Factor(K[:n_y, :n_y])
-    y = factor.solve(rhs[:n_y] - K[:n_y, n_y:] @ w)
+def solve_perturbed(factor: Factor, K: sp.csr_matrix, rhs: np.ndarray, n_y: int, w: np.ndarray, maxiter: int = 60) -> np.ndarray:
+    """Continuous unknowns for a locally changed K (stiffened faces), integer ones fixed.
+
+    Conjugate gradients preconditioned by the factor of the unchanged K_yy: a local change
+    needs a few iterations, far cheaper than a new factorisation.
+    """
+    A = K[:n_y, :n_y].tocsr()
+    b = rhs[:n_y] - K[:n_y, n_y:] @ w
+    precondition = spla.LinearOperator(A.shape, matvec=factor.solve, dtype=np.float64)
+    y, _ = spla.cg(A, b, x0=factor.solve(b), M=precondition, rtol=1e-10, maxiter=maxiter)
     return np.concatenate([y, w])
