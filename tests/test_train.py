@@ -116,3 +116,22 @@ def test_torchrun_trains_with_ddp_on_cpu(dataset, tmp_path):
     log = json.loads((out / "log.json").read_text())
     assert log[-1]["step"] == 2
     torch.load(out / "best.pt", weights_only=True)
+
+
+def test_evaluate_writes_metrics_for_both_methods(dataset, tmp_path):
+    from training.evaluate import evaluate
+
+    run = tmp_path / "run"
+    train(TrainOptions(data=str(dataset), out=str(run), epochs=1, epoch_steps=2, lr=1e-3, faces_per_step=100, progress=False))
+    out = tmp_path / "eval"
+    result = evaluate(run / "best.pt", dataset, "test", out)
+    assert {p.name for p in out.iterdir()} == {"metrics.json", "metrics.md", "angle_cdf.png"}
+    saved = json.loads((out / "metrics.json").read_text())
+    assert saved["samples"] == 1 and saved["subjects"] == ["test-s0000"]
+    for method in ("learned", "curvature"):
+        s = saved["summary"][method]
+        assert 0.0 <= s["mean_angle_deg"] <= 90.0 and 0.0 <= s["pct_below_4_35"] <= 100.0
+    assert saved["share_below_4_35_vs_baseline"] == pytest.approx(
+        saved["summary"]["learned"]["pct_below_4_35"] / saved["summary"]["curvature"]["pct_below_4_35"])
+    assert "| learned |" in result["markdown"] and "| curvature |" in result["markdown"]
+    assert (out / "angle_cdf.png").read_bytes()[:4] == b"\x89PNG"
