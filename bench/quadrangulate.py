@@ -95,7 +95,32 @@ def peak_memory(n: int) -> dict:
     return {"faces": len(mesh.faces), "quads": quads, "peak_mb": peak_kb / 1024, "after_loading_mb": base_kb / 1024}
 
 
-def gtf_rebuild() -> None:
+def render_wireframe(vertices: np.ndarray, quads: np.ndarray, path: str) -> None:
+    """Headless PNG of the quads facing the viewer, front (−z) and side (+x) orthographic views."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    q = vertices[quads]
+    normal = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 12), dpi=150)
+    for ax, (view, right) in zip(axes, [(2, 0), (0, 2)]):
+        front = q[normal[:, view] > 0]
+        sign = 1.0 if view == 2 else -1.0
+        segments = np.stack([front, np.roll(front, -1, axis=1)], axis=2).reshape(-1, 2, 3)[..., [right, 1]]
+        segments[..., 0] *= sign
+        ax.add_collection(LineCollection(segments, colors="k", linewidths=0.15))
+        ax.autoscale()
+        ax.set_aspect("equal")
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def gtf_rebuild(png: str | None = None) -> None:
     print("== GTF rebuild: MakeHuman body, 40k triangles, GT field from Q, no scale override")
     mesh, ff = body_case(40000)
     t_ours, result = ours(mesh, ff)
@@ -111,6 +136,9 @@ def gtf_rebuild() -> None:
     print(f"edge-flow angle to GT frame: mean {rep['edge_angle_mean_deg']:.2f} deg, median {rep['edge_angle_median_deg']:.2f}, p90 {rep['edge_angle_p90_deg']:.2f}")
     print(f"singularities {len(result.report['singularities'])}  flipped triangles {result.report['flipped_triangles']}  closed {checks['closed']}  manifold {checks['manifold_edges']}  boundary edges {checks['boundary_edges']}")
     print("stage timings (s):", json.dumps(result.report["timings"]))
+    if png:
+        render_wireframe(result.vertices, result.quads, png)
+        print("wireframe:", png)
 
 
 def scaling(sizes: list[int]) -> None:
@@ -133,9 +161,10 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="*", default=[10000, 20000, 40000, 80000, 160000])
     ap.add_argument("--memory-faces", type=int, default=200000)
     ap.add_argument("--parts", nargs="*", default=["gtf", "scaling", "memory"], choices=["gtf", "scaling", "memory"])
+    ap.add_argument("--png", default=None, help="also render the rebuilt body's quad wireframe to this PNG")
     args = ap.parse_args()
     if "gtf" in args.parts:
-        gtf_rebuild()
+        gtf_rebuild(args.png)
     if "scaling" in args.parts:
         scaling(args.sizes)
     if "memory" in args.parts:

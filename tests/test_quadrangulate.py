@@ -128,6 +128,17 @@ def test_open_cylinder_boundaries_lie_on_iso_lines():
     assert len(result.quads) == n * h
 
 
+def test_many_integer_unknowns_fall_back_to_rounding_at_once(cube_case, monkeypatch):
+    import core.quadrangulate.rounding as rounding
+
+    monkeypatch.setattr(rounding, "MAX_SCHUR_UNKNOWNS", 0)
+    mesh, ff = cube_case
+    result = quadrangulate(mesh, ff)
+    assert result.report["parametrization"]["rounding"] == "all_at_once"
+    _check_valid(mesh, result, hausdorff_limit=0.02)
+    assert _irregular_counts(result) == {3: 8}
+
+
 def test_parametrization_satisfies_the_extraction_contract(cube_case):
     mesh, ff = cube_case
     p = parametrize(mesh, ff)

@@ -39,6 +39,7 @@ def quadrangulate(
     lengths; ``scale`` multiplies them; ``target_faces`` picks the multiplier that gives about
     that many quads. ``time_limit`` (seconds) applies to every stage separately.
     """
+    from core.quadmesh import irregular_vertices
     from core.quadrangulate.cleanup import clean
     from core.quadrangulate.extract import extract_quads
     from core.quadrangulate.parametrize import StageClock, parametrize
@@ -58,9 +59,11 @@ def quadrangulate(
     vertices, quads, checks = clean(mesh.vertices, mesh.faces, extracted.vertices, extracted.quads)
     clock.stop()
     V = mesh.vertices
+    irregular = irregular_vertices(quads, len(vertices))
     report = {
         "faces": int(len(quads)),
         "vertices": int(len(vertices)),
+        "irregular_vertices": {str(k): int(len(ids)) for k, ids in sorted(irregular.items())},
         "singularities": [
             {"vertex": int(v), "index": float(k) / 4.0, "valence": int(4 - k), "position": V[v].round(9).tolist()}
             for v, k in zip(param.singular.tolist(), param.index4.tolist())

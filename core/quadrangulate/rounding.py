@@ -14,6 +14,9 @@ from cholespy import CholeskySolverD, MatrixType
 
 #: share of the still-free integer unknowns rounded per round
 BATCH_FRACTION = 0.125
+#: above this many integer unknowns the dense Schur complement is too big (memory n², n solves):
+#: they are then rounded all at once from the continuous solution of the full system
+MAX_SCHUR_UNKNOWNS = 1200
 #: doubles held at once by the right-hand-side block when forming the Schur complement (memory bound)
 BLOCK_ENTRIES = 16_000_000
 
@@ -78,6 +81,20 @@ def solve_rounded(
             y0 = y0 * lam
         return y0, lambda w: y0, factor, report
     Kyw = K[:n_y, n_y:].tocsc()
+
+    def resolve(w_new: np.ndarray) -> np.ndarray:
+        return np.concatenate([factor.solve(by - Kyw @ w_new), w_new])
+
+    if n_w > MAX_SCHUR_UNKNOWNS:
+        zc = Factor(K).solve(rhs)
+        lam = _size_correction(size_of(zc), target_size) if size_of is not None and target_size else 1.0
+        report["size_correction"] = lam
+        by, w = by * lam, np.rint(zc[n_y:] * lam)
+        for idx, value in (preset or {}).items():
+            w[idx] = value
+        report["rounding"] = "all_at_once"
+        return resolve(w), resolve, factor, report
+    report["rounding"] = "greedy"
     Kww = K[n_y:, n_y:].toarray()
     schur = Kww.copy()
     block_cols = int(np.clip(BLOCK_ENTRIES // max(n_y, 1), 16, 512))
@@ -112,10 +129,6 @@ def solve_rounded(
         rounds += 1
         check_time()
     report["rounding_rounds"] = rounds
-
-    def resolve(w_new: np.ndarray) -> np.ndarray:
-        return np.concatenate([factor.solve(by - Kyw @ w_new), w_new])
-
     return resolve(w), resolve, factor, report
 
 
