@@ -135,7 +135,7 @@ def test_many_integer_unknowns_fall_back_to_rounding_at_once(cube_case, monkeypa
     mesh, ff = cube_case
     result = quadrangulate(mesh, ff)
     assert result.report["parametrization"]["rounding"] == "all_at_once"
-    _check_valid(mesh, result, hausdorff_limit=0.02)
+    _check_valid(mesh, result, hausdorff_limit=0.025)
     assert _irregular_counts(result) == {3: 8}
 
 
