@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.mesh import FaceFrames, MeshError
+from core.mesh import MeshError
 
 #: frames whose |sin(angle(u, v))| is below this are treated as degenerate and orthogonalised
 MIN_SINE = 0.15

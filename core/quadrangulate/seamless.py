@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from core.mesh import face_frames
 from core.quadrangulate.cutgraph import CutGraph
 from core.quadrangulate.jacobian import rotation_powers
 from core.quadrangulate.matching import EdgeMatching
@@ -425,8 +426,6 @@ def _boundary_chains(V, F, topo, jac, W, node_primary: dict[int, int]) -> tuple[
     face = ef[bnd].max(axis=1)
     a, b = edges[bnd, 0], edges[bnd, 1]
     d3 = V[b] - V[a]
-    from core.mesh import face_frames
-
     fr = face_frames(V, F)
     d = np.stack([(d3 * fr.x[face]).sum(1), (d3 * fr.y[face]).sum(1)], axis=1)
     delta = np.einsum("kij,kj->ki", jac[face], d)
