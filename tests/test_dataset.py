@@ -148,3 +148,12 @@ def test_subject_shape_is_shared_by_its_poses(model):
     shapes = {json.dumps(sample_shape(model, s), sort_keys=True) for s in specs}
     poses = {json.dumps(sample_pose(model, s)[1], sort_keys=True) for s in specs}
     assert len(specs) == 6 and len(shapes) == 1 and len(poses) == 6
+
+
+def test_a_larger_plan_extends_a_smaller_one(model):
+    small, large = plan(12, 4, 4, seed=2), plan(30, 8, 8, seed=2)
+    assert {s.relpath for s in small} <= {s.relpath for s in large}
+    by_path = {s.relpath: s for s in large}
+    for s in small:
+        assert sample_shape(model, s) == sample_shape(model, by_path[s.relpath])
+        assert sample_pose(model, s) == sample_pose(model, by_path[s.relpath])
