@@ -25,15 +25,14 @@ import numpy as np
 from scipy.sparse import csr_matrix
 
 from core.mesh import MeshError, read_obj_polygons
-from core.quadmesh import polygons_to_quads
 
 # ---------------------------------------------------------------- sliders
 
 AGE_KNOTS = (("baby", 0.0), ("child", 0.1875), ("young", 0.5), ("old", 1.0))
-THREE_KNOTS_MUSCLE = (("minmuscle", 0.0), ("averagemuscle", 0.5), ("maxmuscle", 1.0))
-THREE_KNOTS_WEIGHT = (("minweight", 0.0), ("averageweight", 0.5), ("maxweight", 1.0))
-THREE_KNOTS_CUP = (("mincup", 0.0), ("averagecup", 0.5), ("maxcup", 1.0))
-THREE_KNOTS_FIRMNESS = (("minfirmness", 0.0), ("averagefirmness", 0.5), ("maxfirmness", 1.0))
+MUSCLE_KNOTS = (("minmuscle", 0.0), ("averagemuscle", 0.5), ("maxmuscle", 1.0))
+WEIGHT_KNOTS = (("minweight", 0.0), ("averageweight", 0.5), ("maxweight", 1.0))
+CUP_KNOTS = (("mincup", 0.0), ("averagecup", 0.5), ("maxcup", 1.0))
+FIRMNESS_KNOTS = (("minfirmness", 0.0), ("averagefirmness", 0.5), ("maxfirmness", 1.0))
 ETHNICS = ("african", "asian", "caucasian")
 DETAIL_GROUPS = ("armslegs", "torso", "hip", "stomach", "buttocks", "pelvis", "neck", "head", "breast")
 
@@ -295,8 +294,8 @@ class MakeHuman:
         """Target file (relative to targets/) -> weight, for a shape parameter dict."""
         g = {"female": 1.0 - shape["gender"], "male": shape["gender"]}
         a = knot_weights(shape["age"], AGE_KNOTS)
-        m = knot_weights(shape["muscle"], THREE_KNOTS_MUSCLE)
-        w = knot_weights(shape["weight"], THREE_KNOTS_WEIGHT)
+        m = knot_weights(shape["muscle"], MUSCLE_KNOTS)
+        w = knot_weights(shape["weight"], WEIGHT_KNOTS)
         out: dict[str, float] = {}
 
         def add(rel: str, weight: float) -> None:
@@ -319,8 +318,8 @@ class MakeHuman:
                         for pn, pw in signed_pair(shape["proportions"], "uncommonproportions", "idealproportions").items():
                             add(f"macrodetails/proportions/{key}-{pn}.target", base_w * pw)
                         if gn == "female":
-                            for cn, cw in knot_weights(shape.get("breast_size", 0.5), THREE_KNOTS_CUP).items():
-                                for fn, fw in knot_weights(shape.get("breast_firmness", 0.5), THREE_KNOTS_FIRMNESS).items():
+                            for cn, cw in knot_weights(shape.get("breast_size", 0.5), CUP_KNOTS).items():
+                                for fn, fw in knot_weights(shape.get("breast_firmness", 0.5), FIRMNESS_KNOTS).items():
                                     if (cn, fn) != ("averagecup", "averagefirmness"):  # the neutral breast has no target
                                         add(f"breast/{key}-{cn}-{fn}.target", base_w * cw * fw)
         by_name = {d.name: d for d in self.details}
