@@ -1,6 +1,6 @@
 # quadfield service image: the API (`quadfield serve`) or a Celery worker (`quadfield worker`).
 # Build: docker build -t quadfield .      Run: docker run -p 8000:8000 quadfield
-# Scale-out with Redis: docker compose up --scale worker=3 (see docker-compose.yml, docs/service.md).
+# Scale-out with Redis: docker compose up --scale worker=3 (see docker-compose.yml and the README, "Service").
 
 # --- the web viewer (three.js), built into service/static/ -------------------------------------
 FROM node:20-slim AS viewer
