@@ -43,6 +43,9 @@ class NetworkConfig:
     size_unit: float = 0.01
     #: predict 3D vectors and project them into the face frame (else predict local 2D directly)
     predict_world: bool = True
+    #: the triangle spiral layer also reads offsets and normals in the face's own (x, y, n) frame,
+    #: and the head adds a direct local 2×2 output: a pose-independent path to the local answer
+    local_frame: bool = False
     #: the face count meshes are resampled to before inference (the training resolution)
     target_faces: int = 8000
 
@@ -187,29 +190,31 @@ class FrameFieldNet(nn.Module):
             self.vertex_layers = nn.ModuleList(
                 [SpiralLayer(6, w[0], k), SpiralLayer(w[0], w[1], k), SpiralLayer(w[1], w[2], k)]
             )
-            self.triangle_layer = SpiralLayer(w[2] + 3, config.triangle_width, k)
+            self.triangle_layer = SpiralLayer(w[2] + (9 if config.local_frame else 3), config.triangle_width, k)
             head_in += config.triangle_width
-        self.head = _mlp([head_in, *config.head_widths, 6 if config.predict_world else 4], last_relu=False)
+        outputs = (6 if config.predict_world else 4) + (4 if config.local_frame and config.predict_world else 0)
+        self.head = _mlp([head_in, *config.head_widths, outputs], last_relu=False)
 
     def forward(self, mesh: MeshInput, face_ids: torch.Tensor | None = None) -> torch.Tensor:
         """(m', 4) = (u_x, u_y, v_x, v_y) in normalised units for ``face_ids`` (default all faces)."""
         sel = (lambda t: t) if face_ids is None else (lambda t: t[face_ids])
         p = sel(mesh.p)
         parts = []
+        x, y, n = sel(mesh.x), sel(mesh.y), sel(mesh.n)
         if self.config.use_local:
-            parts.append(self.local_features(mesh, sel(mesh.triangle_spirals), p))
+            parts.append(self.local_features(mesh, sel(mesh.triangle_spirals), p, (x, y, n)))
         if self.config.use_global:
             g = self.global_net(torch.cat([mesh.positions, mesh.normals], 1)).max(0).values
             parts.append(g.expand(p.shape[0], -1))
-        x, y = sel(mesh.x), sel(mesh.y)
-        parts += [p, x, y, sel(mesh.n)]
+        parts += [p, x, y, n]
         out = self.head(torch.cat(parts, 1)) * self.config.size_unit
         if not self.config.predict_world:
             return out
-        u, v = out[:, :3], out[:, 3:]
-        return torch.stack([(u * x).sum(1), (u * y).sum(1), (v * x).sum(1), (v * y).sum(1)], 1)
+        u, v = out[:, :3], out[:, 3:6]
+        local = torch.stack([(u * x).sum(1), (u * y).sum(1), (v * x).sum(1), (v * y).sum(1)], 1)
+        return local + out[:, 6:] if self.config.local_frame else local
 
-    def local_features(self, mesh: MeshInput, tri_spirals: torch.Tensor, barycenters: torch.Tensor) -> torch.Tensor:
+    def local_features(self, mesh: MeshInput, tri_spirals: torch.Tensor, barycenters: torch.Tensor, frames=None) -> torch.Tensor:
         vs = mesh.vertex_spirals
         pos, nrm = mesh.positions, mesh.normals
         c = self.config.local_position_scale
@@ -217,8 +222,13 @@ class FrameFieldNet(nn.Module):
         h = self.vertex_layers[0](h)
         for layer in self.vertex_layers[1:]:
             h = layer(h[vs])
-        gathered = torch.cat([h[tri_spirals], (pos[tri_spirals] - barycenters[:, None, :]) * c], 2)
-        return self.triangle_layer(gathered)
+        offsets = (pos[tri_spirals] - barycenters[:, None, :]) * c
+        parts = [h[tri_spirals], offsets]
+        if self.config.local_frame:
+            # the same offsets and the neighbours' normals in each face's (x, y, n) frame
+            axes = torch.stack(frames, 1)  # (m', 3 axes, 3)
+            parts += [offsets @ axes.transpose(1, 2), nrm[tri_spirals] @ axes.transpose(1, 2)]
+        return self.triangle_layer(torch.cat(parts, 2))
 
 
 def num_parameters(model: nn.Module) -> int:

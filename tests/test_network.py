@@ -113,3 +113,21 @@ def test_one_training_step_reduces_the_loss_on_a_fixed_target():
         loss.backward()
         opt.step()
     assert float(loss) < 0.5 * first
+
+
+def test_local_frame_variant_sees_face_frame_coordinates(torus_input):
+    # with the global branch off and a rotation about the torus axis (a symmetry of the torus),
+    # the face-frame inputs of every face are unchanged; the world-frame ones are not
+    _, F, mi = torus_input
+    torch.manual_seed(0)
+    net = FrameFieldNet(named_config("small", local_frame=True, use_global=False)).eval()
+    assert net(mi).shape == (len(F), 4)
+    a = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    r = mi.rotated(a)
+    frames, rframes = (mi.x, mi.y, mi.n), (r.x, r.y, r.n)
+    offsets = mi.positions[mi.triangle_spirals] - mi.p[:, None, :]
+    roffsets = r.positions[r.triangle_spirals] - r.p[:, None, :]
+    local = offsets @ torch.stack(frames, 1).transpose(1, 2)
+    rlocal = roffsets @ torch.stack(rframes, 1).transpose(1, 2)
+    assert torch.allclose(local, rlocal, atol=1e-5) and not torch.allclose(offsets, roffsets, atol=1e-3)
+    assert num_parameters(net) > num_parameters(FrameFieldNet(named_config("small", use_global=False)))

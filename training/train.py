@@ -50,6 +50,7 @@ class TrainOptions:
     no_global: bool = False
     no_local: bool = False
     spiral_reference: tuple[float, float, float] | None = None
+    local_frame: bool = False
     init: str | None = None
     max_train: int | None = None
     max_steps: int | None = None
@@ -128,6 +129,8 @@ def train(options: TrainOptions) -> dict:
         overrides["use_global"] = False
     if options.no_local:
         overrides["use_local"] = False
+    if options.local_frame:
+        overrides["local_frame"] = True
     if options.spiral_reference is not None:
         overrides["spiral_reference"] = tuple(float(c) for c in options.spiral_reference)
     config = named_config(options.config, **overrides)

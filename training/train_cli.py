@@ -27,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-local", action="store_true", help="ablation: drop the SpiralNet branch")
     p.add_argument("--spiral-reference", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="start vertex spirals at the neighbour most along this direction (default: the config's)")
+    p.add_argument("--local-frame", action="store_true", help="triangle spirals also in the face frame + direct local output")
     p.add_argument("--init", default=None, help="start from this checkpoint's weights")
     p.add_argument("--max-train", type=int, default=None, help="use at most this many training meshes")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
@@ -53,7 +54,7 @@ def _cmd_train(args) -> int:
     options = TrainOptions(
         data=args.data, val_data=args.val_data, out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
         size_weight=args.size_weight, lr=args.lr, lr_decay=args.lr_decay, faces_per_step=args.faces_per_step,
-        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, init=args.init,
+        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, local_frame=args.local_frame, init=args.init,
         max_train=args.max_train, max_steps=args.max_steps, epoch_steps=args.epoch_steps, threads=args.threads, seed=args.seed,
         progress=not args.no_progress,
     )
