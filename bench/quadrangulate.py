@@ -14,7 +14,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -45,12 +47,27 @@ class Timer:
         self.wall, self.cpu = time.perf_counter() - self.wall, time.process_time() - self.cpu
 
 
+@contextlib.contextmanager
+def native_stdout_silenced():
+    """Silence what a C++ extension prints to file descriptor 1 (Instant Meshes logs every step)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), 1)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
 def instant_meshes(V: np.ndarray, F: np.ndarray, quads: int) -> tuple[Timer, int]:
     """Instant Meshes for about ``quads`` pure quads (it subdivides its quad-dominant result once, ×4)."""
     import pynanoinstantmeshes as im
 
-    with Timer() as t:
-        _, faces = im.remesh(V.astype(np.float32), F.astype(np.uint32), -1, face_count=max(quads // 4, 1), deterministic=True)
+    V32, F32 = V.astype(np.float32), F.astype(np.uint32)
+    with native_stdout_silenced(), Timer() as t:
+        _, faces = im.remesh(V32, F32, -1, face_count=max(quads // 4, 1), deterministic=True)
     return t, int(len(faces))
 
 
