@@ -1,8 +1,9 @@
 """Stage 7: clean-up and checks of the extracted quads.
 
 Unused vertices dropped, quads with a repeated vertex dropped (counted), orientation made to
-agree with the input surface's normals, vertices projected back onto the input triangles, and
-a topology report (manifold, closed, consistently oriented, Euler characteristic).
+agree with the input surface's normals, vertices projected back onto the input triangles,
+holes the extractor left closed with quads (core.quadrangulate.holes), and a topology report
+(manifold, closed, consistently oriented, Euler characteristic).
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import igl
 import numpy as np
 
 from core.quadmesh import topology_report
+from core.quadrangulate.holes import fill_holes
 
 
 def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -38,8 +40,23 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     report["reoriented_quads"] = int(wrong.sum())
     quads = quads.copy()
     quads[wrong] = quads[wrong][:, ::-1]
+    vertices, quads, report["holes"] = _closed_holes(tri_vertices, tri_faces, vertices, quads)
     report.update(topology_report(quads, len(vertices)))
     return vertices, quads, report
+
+
+def _closed_holes(tri_vertices, tri_faces, vertices, quads) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Holes filled where that keeps the mesh manifold and consistently oriented; else unchanged."""
+    before = topology_report(quads, len(vertices))
+    if before["closed"]:
+        return vertices, quads, {"holes_found": 0, "holes_filled": 0, "hole_sizes": [], "odd_holes_paired": 0, "holes_left": []}
+    if not (before["manifold_edges"] and before["consistently_oriented"]):
+        return vertices, quads, {"holes_found": None, "holes_filled": 0, "skipped": "the extracted quads are not manifold and consistently oriented"}
+    filled_v, filled_q, holes = fill_holes(tri_vertices, tri_faces, vertices, quads)
+    after = topology_report(filled_q, len(filled_v))
+    if not (after["manifold_edges"] and after["consistently_oriented"]):
+        return vertices, quads, {**holes, "holes_filled": 0, "hole_sizes": [], "skipped": "filling would break manifoldness or orientation"}
+    return filled_v, filled_q, holes
 
 
 def _disagreeing_components(tv: np.ndarray, t: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> np.ndarray:
