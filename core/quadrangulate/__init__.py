@@ -40,13 +40,14 @@ def quadrangulate(
     that many quads. ``time_limit`` (seconds) applies to every stage separately.
     """
     from core.quadmesh import irregular_vertices
-    from core.quadrangulate.cleanup import clean
+    from core.quadrangulate.cleanup import check_parametrization, clean
     from core.quadrangulate.extract import extract_quads
     from core.quadrangulate.parametrize import StageClock, parametrize
 
     clock = StageClock(time_limit)
     param = parametrize(mesh, field, scale=scale, target_faces=target_faces, clock=clock)
     clock.start("extract")
+    param.report["grid"] = check_parametrization(param.uv, param.report["expected_quads"], param.index4)
     extracted = extract_quads(mesh.vertices, mesh.faces, param.uv)
     clock.stop()
     if len(extracted.quads) == 0:

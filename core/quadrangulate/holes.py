@@ -61,19 +61,29 @@ def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.nda
     points = [vertices]
     count = len(vertices)
     new_quads = [quads]
+    directed = set(map(tuple, np.stack([quads, np.roll(quads, -1, 1)], 2).reshape(-1, 2).tolist()))
     for loop in holes:
         n = len(loop)
         if n % 2 or len(set(loop.tolist())) != n:
             report["holes_left"].append({"size": int(n), "reason": "odd length" if n % 2 else "repeated vertex"})
             continue
-        chord, pieces = _split_long(np.concatenate(points), loop, median, project, count)
-        points.append(chord)
-        count += len(chord)
+        allv = np.concatenate(points)
+        chord, pieces = _split_long(allv, loop, median, project, count)
+        added, fill = [chord], []
         for piece in pieces:
-            centre, qs = _fill_even(np.concatenate(points), piece, project, count)
-            points.append(centre)
-            count += len(centre)
-            new_quads.append(qs)
+            centre, qs = _fill_even(np.concatenate([allv, *added]), piece, project, count + sum(len(x) for x in added))
+            added.append(centre)
+            fill.append(qs)
+        fill = np.concatenate(fill)
+        fill_edges = list(map(tuple, np.stack([fill, np.roll(fill, -1, 1)], 2).reshape(-1, 2).tolist()))
+        # each new directed edge must be new, and its reverse either new or a hole edge (the mesh's b->a)
+        if len(set(fill_edges)) != len(fill_edges) or any(e in directed for e in fill_edges):
+            report["holes_left"].append({"size": int(n), "reason": "filling would not be manifold"})
+            continue
+        directed.update(fill_edges)
+        points.extend(added)
+        count += sum(len(x) for x in added)
+        new_quads.append(fill)
         report["holes_filled"] += 1
         report["hole_sizes"].append(int(n))
     vertices, quads = np.concatenate(points), np.concatenate(new_quads)
@@ -218,7 +228,8 @@ def _split_long(vertices: np.ndarray, loop: np.ndarray, median: float, project, 
         for h in range(n // 3, n // 2 + 1):
             d = np.linalg.norm(p - np.roll(p, -h, axis=0), axis=1)
             i = int(np.argmin(d))
-            k = max(1, int(round(d[i] / max(median, 1e-300))))
+            # at least one new vertex: a direct chord could duplicate an edge outside the hole
+            k = max(2, int(round(d[i] / max(median, 1e-300))))
             if k % 2 != h % 2:
                 k += 1
             longest = max(h + k, n - h + k)
@@ -231,7 +242,7 @@ def _split_long(vertices: np.ndarray, loop: np.ndarray, median: float, project, 
         cur = np.roll(cur, -i)
         a, b = pos[cur[0]], pos[cur[h]]
         t = np.arange(1, k)[:, None] / k
-        chord = project(b[None] * (1 - t) + a[None] * t) if k > 1 else np.zeros((0, 3))  # from cur[h] back to cur[0]
+        chord = project(b[None] * (1 - t) + a[None] * t)  # from cur[h] back to cur[0]
         ids = np.arange(next_id, next_id + len(chord))
         next_id += len(chord)
         new.append(chord)
