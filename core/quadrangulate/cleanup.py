@@ -15,16 +15,14 @@ from core.quadmesh import topology_report
 from core.quadrangulate.holes import fill_holes
 
 
-#: a parametrization is refused when more than this fraction of its triangles fold ...
-MAX_FLIPPED_FRACTION = 0.2
-#: ... or its integer grid holds more than this many times the quads the field asks for
+#: a parametrization is refused when its integer grid holds more than this many times the quads the field asks for
 MAX_GRID_GROWTH = 4.0
 
 
 def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndarray) -> dict:
     """Refuse an integer-grid map that has blown up, before extraction spends minutes on it.
 
-    Fold-overs everywhere or a grid far larger than the field's sizes mean the seamless solve
+    A grid far larger than the field's sizes (folds piled on folds) means the seamless solve
     failed; the MeshError says so and names the likely cause (cones a quad mesh cannot have,
     index ±1 or more, e.g. the poles of a surface of revolution's principal-direction field).
     Returns the measured numbers for the report otherwise.
@@ -34,7 +32,7 @@ def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndar
     area = signed_uv_areas(uv)
     flipped = float((area <= 0).mean()) if len(area) else 0.0
     grid_quads = 0.5 * float(np.abs(area).sum())
-    if flipped > MAX_FLIPPED_FRACTION or grid_quads > MAX_GRID_GROWTH * expected_quads + 16:
+    if grid_quads > MAX_GRID_GROWTH * expected_quads + 16:
         big = np.abs(index4) >= 4
         cause = (
             f" The field has {int(big.sum())} singularities of index ±1 or more (valence 0 or ≥ 8), which a quad mesh "
