@@ -7,7 +7,7 @@ from core.quadrangulate.holes import boundary_loops, fill_holes
 from meshes import cube, grid
 
 
-def _patch(n: int, side_quads: int, patch: int) -> np.ndarray:
+def _patch(n: int, patch: int) -> np.ndarray:
     """Ids of a patch × patch block of quads on the first cube side (quads ordered i-major)."""
     i0 = (n - patch) // 2
     return np.array([i * n + j for i in range(i0, i0 + patch) for j in range(i0, i0 + patch)])
@@ -21,7 +21,7 @@ def _no_degenerate(quads):
 @pytest.mark.parametrize("n, patch, loop", [(6, 1, 4), (6, 2, 8), (8, 5, 20), (10, 8, 32)])
 def test_closed_input_holes_are_filled(n, patch, loop):
     V, Q = cube(n)
-    holed = np.delete(Q, _patch(n, n, patch), axis=0)
+    holed = np.delete(Q, _patch(n, patch), axis=0)
     assert [len(l) for l in boundary_loops(holed, V)] == [loop]
     V2, Q2, rep = fill_holes(V, triangulate_quads(Q), V, holed)
     topo = topology_report(Q2, len(V2))
