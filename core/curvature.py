@@ -25,9 +25,10 @@ REGULARIZER = 1e-6
 
 
 def default_edge_length(mesh: TriMesh) -> float:
-    """Twice the mean edge length of the input: quads a little coarser than its triangles."""
+    """The mean edge length of the input: quads as fine as its triangles, so the quad mesh keeps
+    the input's detail (about half as many quads as triangles)."""
     e = mesh.vertices[mesh.faces[:, [1, 2, 0]]] - mesh.vertices[mesh.faces]
-    return float(2.0 * np.linalg.norm(e, axis=2).mean())
+    return float(np.linalg.norm(e, axis=2).mean())
 
 
 def _angles_in_frames(frames: FaceFrames, directions: np.ndarray) -> np.ndarray:

@@ -191,12 +191,8 @@ CASES = {
 #: size (quads twice the input's mean edge) flat quads chord fingers and curved patches, and the
 #: remeshed cube's field does not follow its sharp edges, so quads cut across them.
 KNOWN_FAILURES = {
-    "cube-remeshed/curvature": "Hausdorff 4.0% (quads cut across the cube's edges; 2.0% at half the size)",
-    "noisy-sphere/curvature": "Hausdorff 2.2% (folded patches, 104 flipped triangles; 1.0% at half the size)",
-    "flat-ellipsoid/curvature": "Hausdorff 1.4% (chords on the rim; 0.6% at half the size)",
-    "body10k/curvature": "Hausdorff 1.4% (coarse quads on the fingers; 0.6% at half the size)",
-    "body10k-cut/curvature": "Hausdorff 1.6% (coarse quads on the fingers)",
-    "makehuman-c/curvature": "Hausdorff 2.8% (coarse quads on the fingers)",
+    "cube-remeshed/curvature": "Hausdorff 2.0% (the curvature field does not follow the sharp edges, so quads cut across them)",
+    "noisy-sphere/curvature": "Hausdorff 1.0% (folded patches of the noisy field, many flipped triangles)",
     "makehuman-b/learned": "Hausdorff 1.04% (stretched extractor quads where the learned field folds, 50 flipped triangles)",
 }
 
