@@ -112,7 +112,7 @@ def test_one_training_step_reduces_the_loss_on_a_fixed_target():
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < 0.5 * first
+    assert float(loss.detach()) < 0.5 * first
 
 
 def test_local_frame_variant_sees_face_frame_coordinates(torus_input):

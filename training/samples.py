@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from core.network import MeshInput, prepare
+from core.spirals import spirals
 
 SPLITS = ("train", "val", "test")
 
@@ -31,6 +32,7 @@ class Sample:
     mesh: MeshInput
     target: torch.Tensor  # (m,4) normalised local (u, v)
     subject: str
+    faces: np.ndarray | None = None
 
 
 def manifest_path(data_dir: str | Path) -> Path:
@@ -78,7 +80,7 @@ def load_sample(path: str | Path, spiral_length: int, spiral_reference=None) -> 
         subject = str(z["subject"]) if "subject" in z.files else ""
     mesh = prepare(V, F, spiral_length, spiral_reference)
     target = torch.as_tensor(np.concatenate([gu, gv], 1) / mesh.scale, dtype=torch.float32)
-    return Sample(Path(path).stem, mesh, target, subject)
+    return Sample(Path(path).stem, mesh, target, subject, F)
 
 
 class SampleCache:
@@ -113,7 +115,7 @@ def random_rotation(max_degrees: float, generator: torch.Generator) -> torch.Ten
     return R.float()
 
 
-def augment(sample: Sample, max_degrees: float, generator: torch.Generator) -> MeshInput:
+def augment(sample: Sample, max_degrees: float, generator: torch.Generator, spiral_reference=None) -> MeshInput:
     """A random rigid rotation of the whole mesh.
 
     Frames rotate with the mesh, so the targets' local coordinates stay valid as they

@@ -187,7 +187,7 @@ def train(options: TrainOptions) -> dict:
                 s = cache.try_get(train_files[idx])
                 if s is None:
                     continue
-                mesh = augment(s, options.rotate_degrees, gen).to(device)
+                mesh = augment(s, options.rotate_degrees, gen, config.spiral_reference).to(device)
                 ids = torch.randperm(s.mesh.num_faces, generator=gen)[: options.faces_per_step]
                 pred = net(mesh, ids.to(device))
                 loss = loss_fn(pred, s.target[ids].to(device))
