@@ -193,7 +193,6 @@ CASES = {
 KNOWN_FAILURES = {
     "cube-remeshed/curvature": "Hausdorff 2.0% (the curvature field does not follow the sharp edges, so quads cut across them)",
     "noisy-sphere/curvature": "Hausdorff 1.0% (folded patches of the noisy field, many flipped triangles)",
-    "makehuman-b/learned": "Hausdorff 1.04% (stretched extractor quads where the learned field folds, 50 flipped triangles)",
 }
 
 

@@ -38,8 +38,9 @@ CHROMIUM_FLAGS = [
 WIRE = (0x1F, 0x4F, 0xD1)
 FIELD = (0x0F, 0x9D, 0x58)
 VALENCE3 = (0xE8, 0x26, 0x2C)
-BODY_FACES = 4000
-TARGET_QUADS = 1500
+# large enough that the job runs through several 0.4 s progress polls even on a fast, idle machine
+BODY_FACES = 12000
+TARGET_QUADS = 3000
 JOB_TIMEOUT_MS = 400_000
 
 
