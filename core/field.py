@@ -101,24 +101,23 @@ def save_json(ff: FrameField, path: str | Path) -> None:
     Path(path).write_text(json.dumps(ff.to_json()))
 
 
-def load_json(path: str | Path, frames: FaceFrames) -> FrameField:
+def _read_json_file(path: str | Path):
+    """Parsed JSON of a field file; a missing or broken file is a MeshError naming it."""
     try:
-        obj = json.loads(Path(path).read_text())
+        return json.loads(Path(path).read_text())
     except FileNotFoundError:
         raise MeshError("not_found", f"Field file '{path}' does not exist.") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise MeshError("invalid_field", f"Field file '{path}' is not valid JSON: {exc}.") from None
-    return FrameField.from_json(obj, frames)
+
+
+def load_json(path: str | Path, frames: FaceFrames) -> FrameField:
+    return FrameField.from_json(_read_json_file(path), frames)
 
 
 def read_world_vectors(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(u, v) world vectors of a field JSON file, without needing its mesh."""
-    try:
-        obj = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise MeshError("not_found", f"Field file '{path}' does not exist.") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise MeshError("invalid_field", f"Field file '{path}' is not valid JSON: {exc}.") from None
+    obj = _read_json_file(path)
     if not isinstance(obj, dict) or obj.get("schema") != SCHEMA or "u" not in obj or "v" not in obj:
         raise MeshError("invalid_field", f"Field file '{path}' is not a '{SCHEMA}' object with 'u' and 'v'.")
     u, v = np.asarray(obj["u"], dtype=np.float64), np.asarray(obj["v"], dtype=np.float64)
