@@ -336,11 +336,7 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
                 for i in range(nb - 1):
                     if n == cap:
                         cap *= 2
-                        pa = _grow_i(pa, cap)
-                        pb = _grow_i(pb, cap)
-                        ka = _grow_f(ka, cap)
-                        kb = _grow_f(kb, cap)
-                        plen = _grow_f(plen, cap)
+                        pa, pb, ka, kb, plen = _grow_pieces(pa, pb, ka, kb, plen, cap)
                     plen[n] = (bpos[i + 1] - bpos[i]) * (-1.0 if flipped[f] else 1.0)
                     pa[n] = bnode[i]
                     pb[n] = bnode[i + 1]
@@ -384,11 +380,7 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
                 next_key = 0.0
             if n == cap:
                 cap *= 2
-                pa = _grow_i(pa, cap)
-                pb = _grow_i(pb, cap)
-                ka = _grow_f(ka, cap)
-                kb = _grow_f(kb, cap)
-                plen = _grow_f(plen, cap)
+                pa, pb, ka, kb, plen = _grow_pieces(pa, pb, ka, kb, plen, cap)
             lam_prev = 0.0 if i == 0 else en_lam[en_start[e] + i - 1]
             lam_cur = 1.0 if i == cnt else en_lam[en_start[e] + i]
             plen[n] = (lam_cur - lam_prev) * math.hypot(b0 - a0, b1 - a1)
@@ -428,6 +420,12 @@ def _grow_f(a, cap):
     b = np.empty(cap, np.float64)
     b[: a.shape[0]] = a
     return b
+
+
+@njit(cache=True)
+def _grow_pieces(pa, pb, ka, kb, plen, cap):
+    """The five piece buffers (end nodes, end keys, lengths) grown to ``cap`` entries."""
+    return _grow_i(pa, cap), _grow_i(pb, cap), _grow_f(ka, cap), _grow_f(kb, cap), _grow_f(plen, cap)
 
 
 @njit(cache=True)
