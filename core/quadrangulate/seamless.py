@@ -76,6 +76,17 @@ class _Expr(dict):
     def pruned(self) -> "_Expr":
         return _Expr({k: v for k, v in self.items() if np.abs(v).max() > 1e-9})
 
+    def substituted(self, subs: dict) -> "_Expr":
+        """This combination with every variable that has a substitution replaced by it, pruned."""
+        out = _Expr()
+        for var, mat in self.items():
+            if var in subs:
+                for v2, m2 in subs[var].items():
+                    out.add(v2, mat @ m2)
+            else:
+                out.add(var, mat)
+        return out.pruned()
+
 
 def build_system(
     V: np.ndarray,
@@ -335,14 +346,7 @@ def _eliminate(constraints: dict[int, _Expr], cut: CutGraph, singular: np.ndarra
     for p in reversed(order):
         if p not in constraints:
             continue
-        expr = _Expr()
-        for var, mat in constraints[p].items():
-            if var in subs:
-                for v2, m2 in subs[var].items():
-                    expr.add(v2, mat @ m2)
-            else:
-                expr.add(var, mat)
-        expr = expr.pruned()
+        expr = _Expr(constraints[p]).substituted(subs)
         if not expr:
             continue
         det = {var: abs(np.linalg.det(mat)) for var, mat in expr.items()}
@@ -365,14 +369,7 @@ def _eliminate(constraints: dict[int, _Expr], cut: CutGraph, singular: np.ndarra
         elim_order.append(pivot)
     # resolve substitutions into free unknowns only (later eliminations appear in earlier ones)
     for var in reversed(elim_order):
-        resolved = _Expr()
-        for v2, m2 in subs[var].items():
-            if v2 in subs:
-                for v3, m3 in subs[v2].items():
-                    resolved.add(v3, m2 @ m3)
-            else:
-                resolved.add(v2, m2)
-        subs[var] = resolved.pruned()
+        subs[var] = subs[var].substituted(subs)
     return subs, {"fractional_eliminations": fractional, "unresolved_constraints": unresolved}
 
 
