@@ -37,6 +37,17 @@ def wait_for_job(get, job_id: str, timeout: float = 120.0) -> dict:
     raise AssertionError(f"job {job_id} did not finish within {timeout} s: {job}")
 
 
+def wait_until_running(get, job_id: str, timeout: float = 60.0) -> dict:
+    """Poll GET /v1/jobs/{id} until a worker process runs it; the job as last seen."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = get(f"/v1/jobs/{job_id}").json()
+        if job["status"] == "running" and job["worker"]:
+            break
+        time.sleep(0.005)
+    return job
+
+
 def parse_obj_quads(text: str) -> tuple[np.ndarray, list[list[int]]]:
     verts, faces = [], []
     for line in text.splitlines():

@@ -13,7 +13,7 @@ from meshes import torus
 from service.app import create_app
 from service.settings import Settings
 from service.store import JobStore
-from service_helpers import assert_glb_reloads, assert_quad_obj, make_settings, wait_for_job
+from service_helpers import assert_glb_reloads, assert_quad_obj, make_settings, wait_for_job, wait_until_running
 from service_inputs import BAD_INPUTS, obj_bytes, small_torus
 
 QUAD_TORUS = (24, 12)  # 576 triangles: under the sync limit of these tests
@@ -233,12 +233,7 @@ def test_time_limits_fail_the_job_and_504_the_sync_request(tmp_path):
 
 def test_delete_cancels_a_running_job(client):
     job_id = post_mesh(client, "/v1/jobs", obj_bytes(*torus(64, 32, quads=False))).json()["id"]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        job = client.get(f"/v1/jobs/{job_id}").json()
-        if job["status"] == "running" and job["worker"]:
-            break
-        time.sleep(0.005)
+    job = wait_until_running(client.get, job_id)
     assert job["status"] == "running"
     assert client.delete(f"/v1/jobs/{job_id}").status_code == 204
     pid = job["worker"]["pid"]

@@ -3,14 +3,13 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
 
 from meshes import body_triangles
-from service_helpers import assert_glb_reloads, assert_quad_obj, wait_for_job
+from service_helpers import assert_glb_reloads, assert_quad_obj, wait_for_job, wait_until_running
 from service_inputs import obj_bytes, small_torus
 from service_server import live_server
 
@@ -80,12 +79,7 @@ def test_twenty_concurrent_jobs(server):
 def test_killed_worker_fails_only_its_job(server, body_obj):
     client, _ = server
     job_id = submit(client, body_obj)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        job = client.get(f"/v1/jobs/{job_id}").json()
-        if job["status"] == "running" and job["worker"]:
-            break
-        time.sleep(0.01)
+    job = wait_until_running(client.get, job_id)
     assert job["status"] == "running", job
     os.kill(job["worker"]["pid"], signal.SIGKILL)
     job = wait_for_job(client.get, job_id, timeout=60)
