@@ -59,11 +59,14 @@ def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np
 def smooth_cross_field(
     mesh: TriMesh,
     frames: FaceFrames,
+    topo: dict,
     target: np.ndarray,
     weight: np.ndarray,
 ) -> np.ndarray:
-    """Per-face angle θ_f of the smoothest cross field close to ``target`` (4th powers) with ``weight``."""
-    topo = edge_topology(mesh.faces)
+    """Per-face angle θ_f of the smoothest cross field close to ``target`` (4th powers) with ``weight``.
+
+    ``topo`` is ``core.mesh.edge_topology(mesh.faces)``.
+    """
     edges, ef = topo["edges"], topo["edge_faces"]
     interior = (ef >= 0).all(axis=1)
     e_int, f, g = edges[interior], ef[interior, 0], ef[interior, 1]
@@ -90,9 +93,8 @@ def smooth_cross_field(
     return np.angle(z) / 4.0
 
 
-def boundary_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np.ndarray]:
+def boundary_targets(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tuple[np.ndarray, np.ndarray]:
     """4th-power targets along boundary edges (the tangent) for the faces that own them."""
-    topo = edge_topology(mesh.faces)
     ef = topo["edge_faces"]
     owner = ef.max(axis=1)
     boundary = (ef < 0).any(axis=1)
@@ -116,10 +118,11 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     frames = mesh.frames()
     target, confidence = principal_targets(mesh, frames)
     weight = CURVATURE_WEIGHT * confidence
-    b_target, b_mask = boundary_targets(mesh, frames)
+    topo = edge_topology(mesh.faces)
+    b_target, b_mask = boundary_targets(mesh, frames, topo)
     target = np.where(b_mask, b_target, target)
     weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)
-    theta = smooth_cross_field(mesh, frames, target, weight)
+    theta = smooth_cross_field(mesh, frames, topo, target, weight)
     u = h * np.stack([np.cos(theta), np.sin(theta)], axis=1)
     v = h * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
     return FrameField(frames, u, v)
