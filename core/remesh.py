@@ -16,13 +16,18 @@ def edge_length_for_faces(vertices: np.ndarray, faces: np.ndarray, target_faces:
     return float(np.sqrt(area / target_faces * 4.0 / np.sqrt(3.0)))
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
-    """Quadric edge-collapse decimation to about ``target_faces`` faces."""
+def decimate(
+    vertices: np.ndarray, faces: np.ndarray, target_faces: int, aggressiveness: int = 7
+) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric edge-collapse decimation to about ``target_faces`` faces (pyfqmr's schedule
+    ``aggressiveness``: lower is gentler and slower)."""
     import pyfqmr
 
     simplifier = pyfqmr.Simplify()
     simplifier.setMesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int32))
-    simplifier.simplify_mesh(target_count=int(target_faces), aggressiveness=7, preserve_border=True, verbose=False)
+    simplifier.simplify_mesh(
+        target_count=int(target_faces), aggressiveness=aggressiveness, preserve_border=True, verbose=False
+    )
     v, f, _ = simplifier.getMesh()
     return np.asarray(v, np.float64), np.asarray(f, np.int64)
 

@@ -24,7 +24,7 @@ import numpy as np
 from core.gt import gt_field
 from core.mesh import MeshError, edge_topology
 from core.quadmesh import quad_edges, triangulate_quads
-from core.remesh import edge_length_for_faces
+from core.remesh import decimate, edge_length_for_faces
 from core.subdivide import catmull_clark
 from training.makehuman import ETHNICS, MakeHuman, load_model
 
@@ -167,17 +167,11 @@ def decimate_manifold(vertices: np.ndarray, faces: np.ndarray, target_faces: int
     pyfqmr's aggressive schedule occasionally pinches thin parts (fingers) into non-manifold
     edges; gentler schedules are tried before giving up.
     """
-    import pyfqmr
-
     for aggressiveness in (5, 3, 7):
-        s = pyfqmr.Simplify()
-        s.setMesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int32))
-        s.simplify_mesh(target_count=int(target_faces), aggressiveness=aggressiveness, preserve_border=True, verbose=False)
-        v, f, _ = s.getMesh()
-        f = np.asarray(f, np.int64)
+        v, f = decimate(vertices, faces, target_faces, aggressiveness)
         if is_closed_manifold(f):
             used, inv = np.unique(f, return_inverse=True)
-            return np.asarray(v, np.float64)[used], inv.reshape(-1, 3)
+            return v[used], inv.reshape(-1, 3)
     raise MeshError("bad_sample", f"Decimation to {target_faces} faces did not keep the mesh manifold.")
 
 
