@@ -12,7 +12,8 @@ import torch
 
 from core.gt import gt_field
 from meshes import torus
-from training.samples import load_sample, manifest_hash, split_files
+from core.network import prepare
+from training.samples import augment, load_sample, manifest_hash, split_files
 from training.train import TrainOptions, train
 
 torch.set_num_threads(1)
@@ -87,6 +88,26 @@ def test_targets_are_normalised_local_gt(dataset):
     with np.load(path) as z:
         expected = np.concatenate([z["gt_local_u"], z["gt_local_v"]], 1) / s.mesh.scale
     assert np.allclose(s.target.numpy(), expected, atol=1e-6)
+
+
+def test_rotation_augmentation_matches_a_rotated_input(dataset):
+    """An augmented sample is exactly what inference prepares for the rotated mesh,
+    spiral order included (spirals start "up" in the rotated world)."""
+    path = split_files(dataset, "train")[0]
+    up = (0.0, 1.0, 0.0)
+    s = load_sample(path, 20, up)
+    gen = torch.Generator().manual_seed(3)
+    aug = augment(s, 90.0, gen, up)
+    R = (aug.positions.T.double() @ torch.linalg.pinv(s.mesh.positions.T.double())).numpy()
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-4) and abs(np.linalg.det(R) - 1) < 1e-4
+    assert np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))) > 1.0
+    with np.load(path) as z:
+        V = z["tri_vertices"].astype(np.float64)
+    direct = prepare(V @ R.T, s.faces, 20, up)
+    assert not torch.equal(direct.vertex_spirals, s.mesh.vertex_spirals)
+    assert torch.equal(aug.vertex_spirals, direct.vertex_spirals)
+    assert torch.equal(aug.triangle_spirals, direct.triangle_spirals)
+    assert torch.allclose(aug.positions, direct.positions, atol=1e-4)
 
 
 def test_growing_dataset_without_manifest(dataset, tmp_path):

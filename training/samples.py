@@ -122,7 +122,21 @@ def augment(sample: Sample, max_degrees: float, generator: torch.Generator, spir
     are (rotating the world GT vectors and re-expressing them gives the same numbers).
     A uniform scale needs no augmentation: :func:`core.network.prepare` normalises the
     mesh to unit area, so the network never sees the input's scale.
+
+    With a ``spiral_reference``, the spirals are recomputed to start along the reference
+    direction *after* the rotation, as :func:`core.network.prepare` does for a tilted
+    input at inference; keeping the unrotated spirals would teach the network a spiral
+    order that tilted test bodies never have.
     """
     if max_degrees <= 0:
         return sample.mesh
-    return sample.mesh.rotated(random_rotation(max_degrees, generator))
+    R = random_rotation(max_degrees, generator)
+    mesh = sample.mesh.rotated(R)
+    if spiral_reference is None or sample.faces is None:
+        return mesh
+    reference = R.double().T.numpy() @ np.asarray(spiral_reference, np.float64)
+    V = sample.mesh.positions.numpy().astype(np.float64)
+    vs, ts = spirals(sample.faces, len(V), int(sample.mesh.vertex_spirals.shape[1]), V, reference)
+    mesh.vertex_spirals = torch.as_tensor(vs)
+    mesh.triangle_spirals = torch.as_tensor(ts)
+    return mesh
