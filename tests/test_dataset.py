@@ -20,6 +20,7 @@ from training.dataset import (
     plan,
     sample_pose,
     sample_shape,
+    stale_samples,
     surviving_edges,
 )
 from training.makehuman import load_model
@@ -115,6 +116,20 @@ def test_rerun_writes_nothing_new(built):
 
 
 @pytest.mark.slow
+def test_a_sample_with_another_pose_is_stale(built, model, tmp_path):
+    """A sample written under an older plan (another pose) is found and would be rebuilt."""
+    specs = plan(1, 1, 1, seed=3)
+    assert stale_samples(model, built, specs) == set()
+    rel = specs[0].relpath
+    with np.load(built / rel) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["pose_params"] = np.array(json.dumps({"source": "units", "blend": {}}))
+    (tmp_path / rel).parent.mkdir(parents=True)
+    np.savez(tmp_path / rel, **arrays)
+    assert stale_samples(model, tmp_path, specs) == {rel}
+
+
+@pytest.mark.slow
 def test_manifest_splits_share_no_subject(built):
     man = json.loads((built / "manifest.json").read_text())
     assert set(man) >= {"version", "faces", "seed", "split_rule", "splits", "subjects", "counts"}
@@ -139,6 +154,20 @@ def test_split_rule_holds_on_a_large_plan(model):
         sources[spec.split].add(sample_pose(model, spec)[0])
     assert not (sources["train"] & sources["val"]) and not (sources["train"] & sources["test"])
     assert len(sources["train"]) >= 2
+
+
+def test_no_subject_repeats_a_pose(model):
+    """Single-frame BVH files (dance1, benchmark, tpose) are drawn at most once per subject."""
+    specs = plan(120, 40, 40, seed=0)
+    seen: dict[str, set[str]] = {}
+    bvh = 0
+    for spec in specs:
+        label, pose = sample_pose(model, spec)
+        key = json.dumps(pose, sort_keys=True)
+        assert key not in seen.setdefault(spec.subject, set()), f"{spec.relpath} repeats a pose of {spec.subject}"
+        seen[spec.subject].add(key)
+        bvh += label.startswith("bvh:")
+    assert bvh > 20
 
 
 def test_subject_shape_is_shared_by_its_poses(model):

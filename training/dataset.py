@@ -28,7 +28,7 @@ from core.remesh import decimate, edge_length_for_faces
 from core.subdivide import catmull_clark
 from training.makehuman import ETHNICS, MakeHuman, load_model
 
-VERSION = 1
+VERSION = 2  # 2: a BVH frame is used at most once per subject
 SPLITS = ("train", "val", "test")
 POSES_PER_SUBJECT = {"train": 6, "val": 4, "test": 4}
 AGE_RANGE = (0.25, 1.0)  # child (0.1875) to old (1.0); babies left out
@@ -125,15 +125,39 @@ def held_out_units(model: MakeHuman) -> list[str]:
     return [u for i, u in enumerate(model.pose_units) if i % 3 == 2]
 
 
-def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
-    """(pose source label, pose parameters) for one sample."""
-    rng = spec.rng(spec.pose_index, 1)
+def _bvh_draw(model: MakeHuman, spec: SampleSpec, rng: np.random.Generator) -> tuple[str, int] | None:
+    """The (BVH file, frame) this sample's random draw picks, or None for a pose-unit blend."""
     r = rng.uniform()
     for p, rel in BVH_SOURCES[spec.split]:
         if r < p:
-            frames = len(model.bvh(rel).rotations)
-            return f"bvh:{rel}", {"source": "bvh", "file": rel, "frame": int(rng.integers(frames))}
+            return rel, int(rng.integers(len(model.bvh(rel).rotations)))
         r -= p
+    return None
+
+
+def _earlier_bvh_frames(model: MakeHuman, spec: SampleSpec) -> set[tuple[str, int]]:
+    """The BVH frames that the subject's earlier poses already use."""
+    used: set[tuple[str, int]] = set()
+    for k in range(spec.pose_index):
+        earlier = SampleSpec(spec.split, spec.subject, k, spec.seed)
+        draw = _bvh_draw(model, earlier, earlier.rng(k, 1))
+        if draw is not None:
+            used.add(draw)
+    return used
+
+
+def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
+    """(pose source label, pose parameters) for one sample.
+
+    A BVH frame is used at most once per subject: a draw that repeats an earlier pose's
+    frame (single-frame files like dance1.bvh, or a walk frame drawn twice) becomes a
+    pose-unit blend, so no two samples of a subject are identical.
+    """
+    rng = spec.rng(spec.pose_index, 1)
+    draw = _bvh_draw(model, spec, rng)
+    if draw is not None and draw not in _earlier_bvh_frames(model, spec):
+        rel, frame = draw
+        return f"bvh:{rel}", {"source": "bvh", "file": rel, "frame": frame}
     held = held_out_units(model)
     pool = [u for u in model.pose_units if u not in held] if spec.split == "train" else list(model.pose_units)
     body = [u for u in pool if model.unit_moves_body(u)]
@@ -320,6 +344,25 @@ def manifest(specs: list[SampleSpec], faces: int, seed: int, done: set[str], mod
     }
 
 
+def stale_samples(model: MakeHuman, out: Path, specs: list[SampleSpec]) -> set[str]:
+    """Existing samples whose stored pose is not the one the plan draws now (a plan change,
+    e.g. version 1's repeated BVH frames): the build replaces them."""
+    stale = set()
+    for spec in specs:
+        path = out / spec.relpath
+        if not path.is_file():
+            continue
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                stored = str(z["pose_source"]), json.loads(str(z["pose_params"]))
+        except (OSError, KeyError, ValueError):
+            stale.add(spec.relpath)
+            continue
+        if stored != sample_pose(model, spec):
+            stale.add(spec.relpath)
+    return stale
+
+
 def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: int, n_test: int, faces: int,
                   workers: int = 1, seed: int = 0, progress: bool = True) -> dict:
     """Build (or finish) a dataset; returns {"built", "skipped", "failed": [...], "seconds", "manifest"}."""
@@ -338,7 +381,8 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
         same = [s for s in specs if s.split == split]
         position.update({s.relpath: i / len(same) for i, s in enumerate(same)})
     # interleave the splits so that a partial build already has train, val and test samples
-    todo = sorted((s for s in specs if not (out / s.relpath).is_file()),
+    stale = stale_samples(model, out, specs)
+    todo = sorted((s for s in specs if not (out / s.relpath).is_file() or s.relpath in stale),
                   key=lambda s: (position[s.relpath], SPLITS.index(s.split)))
     failed: list[str] = []
     t0 = time.perf_counter()
@@ -373,5 +417,5 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
             consume(map(_build_one, jobs))
         bar.close()
     write_manifest()
-    return {"built": len(todo) - len(failed), "skipped": len(specs) - len(todo), "failed": failed,
+    return {"built": len(todo) - len(failed), "skipped": len(specs) - len(todo), "rebuilt_stale": len(stale), "failed": failed,
             "seconds": time.perf_counter() - t0, "manifest": str(mpath)}
