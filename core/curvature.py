@@ -2,7 +2,7 @@
 
 Principal directions (libigl) are noisy where curvature is nearly umbilic, so the field
 is the smoothest 4-RoSy field that follows them where curvature is strongly anisotropic
-(and follows boundary tangents on open meshes): a sparse least-squares problem on the
+(and follows boundary tangents on open meshes and crease tangents on sharp edges): a sparse least-squares problem on the
 complex 4th-power representation z_f = exp(4iθ_f), solved with scipy.sparse. Sizes are
 uniform: both vectors have the target edge length.
 """
@@ -13,13 +13,16 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from core.features import edge_directions, sharp_edges
 from core.field import FrameField
 from core.mesh import FaceFrames, MeshError, TriMesh, edge_topology
 
 #: weight of following principal directions relative to smoothness, where anisotropy is high
 CURVATURE_WEIGHT = 1.0
-#: weight of following the boundary tangent in faces touching the boundary
+#: weight of following the boundary or crease tangent in faces along a boundary or crease
 BOUNDARY_WEIGHT = 100.0
+#: a face follows its boundary/crease tangents only where they agree: |mean of exp(4iθ)| above this
+TANGENT_COHERENCE = 0.9
 #: tiny pull towards each face's x axis so the problem is never singular (flat regions)
 REGULARIZER = 1e-6
 
@@ -93,21 +96,27 @@ def smooth_cross_field(
     return np.angle(z) / 4.0
 
 
-def boundary_targets(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tuple[np.ndarray, np.ndarray]:
-    """4th-power targets along boundary edges (the tangent) for the faces that own them."""
-    ef = topo["edge_faces"]
-    owner = ef.max(axis=1)
-    boundary = (ef < 0).any(axis=1)
+def tangent_targets(frames: FaceFrames, faces: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """4th-power targets from (k,2) tangent ``directions`` in the listed ``faces`` (averaged per face)."""
     target = np.ones(len(frames), np.complex128)
-    mask = np.zeros(len(frames), dtype=bool)
-    if boundary.any():
-        e, face = topo["edges"][boundary], owner[boundary]
-        d = mesh.vertices[e[:, 1]] - mesh.vertices[e[:, 0]]
-        z = np.zeros(len(frames), np.complex128)
-        np.add.at(z, face, np.exp(4j * _angles_in_frames(frames.take(face), d)))
-        mask = np.abs(z) > 0
-        target[mask] = z[mask] / np.abs(z[mask])
+    z = np.zeros(len(frames), np.complex128)
+    np.add.at(z, faces, np.exp(4j * np.arctan2(directions[:, 1], directions[:, 0])))
+    count = np.bincount(faces, minlength=len(frames))
+    # a face whose edges ask for different crosses (where creases meet at a corner) is left free
+    mask = np.abs(z) > TANGENT_COHERENCE * count
+    target[mask] = z[mask] / np.abs(z[mask])
     return target, mask
+
+
+def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(faces, directions) the field must follow: boundary edges in their face, crease lines in both faces."""
+    ef = topo["edge_faces"]
+    boundary = np.nonzero((ef < 0).any(axis=1))[0]
+    b_faces = ef[boundary].max(axis=1)
+    creases = sharp_edges(mesh.vertices, topo, frames)
+    c_faces = np.concatenate([ef[creases, 0], ef[creases, 1]])
+    faces = np.concatenate([b_faces, c_faces])
+    return faces, edge_directions(mesh.vertices, topo, frames, np.concatenate([boundary, creases, creases]), faces)
 
 
 def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameField:
@@ -119,7 +128,7 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     target, confidence = principal_targets(mesh, frames)
     weight = CURVATURE_WEIGHT * confidence
     topo = edge_topology(mesh.faces)
-    b_target, b_mask = boundary_targets(mesh, frames, topo)
+    b_target, b_mask = tangent_targets(frames, *constrained_directions(mesh, frames, topo))
     target = np.where(b_mask, b_target, target)
     weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)
     theta = smooth_cross_field(mesh, frames, topo, target, weight)

@@ -189,9 +189,9 @@ CASES = {
 #: cases measured to miss a requirement today, with the cause; strict, so a fix shows up as XPASS.
 #: All are the one-sided Hausdorff bound (1% of the bbox diagonal): at the curvature field's default
 #: size (quads twice the input's mean edge) flat quads chord fingers and curved patches, and the
-#: remeshed cube's field does not follow its sharp edges, so quads cut across them.
+#: remeshed cube has no crease left to follow (the remesh bevels its edges), so quads cut across the bevel.
 KNOWN_FAILURES = {
-    "cube-remeshed/curvature": "Hausdorff 2.0% (the curvature field does not follow the sharp edges, so quads cut across them)",
+    "cube-remeshed/curvature": "Hausdorff 2.3% (the remesh chamfers the cube's edges: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
     "noisy-sphere/curvature": "Hausdorff 1.0% (folded patches of the noisy field, many flipped triangles)",
 }
 

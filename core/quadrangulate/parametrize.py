@@ -2,7 +2,8 @@
 
 The result is a per-corner (s,t) on the cut mesh that satisfies the extractor's contract:
 across every interior edge the corner values of g are R^r(values of f) + (a,b) with integer
-(a,b), singular vertices sit on integer points, and boundary chains on integer iso-lines.
+(a,b), singular vertices sit on integer points, and boundary chains and the creases the field
+follows lie on integer iso-lines.
 """
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.features import edge_directions, sharp_edges
 from core.field import FrameField
 from core.mesh import MeshError, TriMesh, edge_topology
 from core.quadrangulate import energy, jacobian, matching
@@ -18,6 +20,8 @@ from core.quadrangulate.cutgraph import build_cut
 from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
 from core.quadrangulate.seamless import build_system
 
+#: a crease gets an iso-line when the field is this close to its direction on both sides
+CREASE_ALIGN_DEG = 15.0
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
 FLIP_ROUNDS = 1
 FLIP_WEIGHT = 10.0
@@ -80,10 +84,14 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     bnd_edges = np.nonzero((ef < 0).any(axis=1))[0]
     boundary_vertex = np.zeros(len(V), dtype=bool)
     boundary_vertex[topo["edges"][bnd_edges].ravel()] = True
-    if len(bnd_edges):
-        bface = ef[bnd_edges].max(axis=1)
-        d3 = V[topo["edges"][bnd_edges, 1]] - V[topo["edges"][bnd_edges, 0]]
-        A = jacobian.snap_to_boundary(A, bface, np.stack([(d3 * frames.x[bface]).sum(1), (d3 * frames.y[bface]).sum(1)], 1))
+    creases = aligned_creases(V, topo, frames, A)
+    report["aligned_crease_edges"] = int(len(creases))
+    iso_edges = np.concatenate([bnd_edges, creases])
+    iso_faces = np.concatenate([np.stack([ef[bnd_edges].max(axis=1), np.full(len(bnd_edges), -1)], 1), ef[creases]])
+    if len(iso_edges):
+        faces = np.concatenate([iso_faces[:, 0], ef[creases, 1]])
+        ids = np.concatenate([iso_edges, creases])
+        A = jacobian.snap_to_boundary(A, faces, edge_directions(V, topo, frames, ids, faces))
     s = jacobian.global_scale(A, frames.area, target_faces, scale)
     report["scale"] = s
     report["expected_quads"] = jacobian.expected_quads(A, frames.area) / s**2
@@ -105,7 +113,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
 
     clock.start("seamless_system")
-    system = build_system(V, F, topo, m, cut, index4, jac, boundary_vertex)
+    system = build_system(V, F, topo, m, cut, index4, jac, boundary_vertex, iso_edges, iso_faces)
     report.update(system.report)
     P = energy.local_corners(V, F, frames.x, frames.y)
     grads, area = energy.basis_gradients(P)
@@ -148,6 +156,24 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
     sing = np.nonzero(singular)[0]
     return Parametrization(uv=uv, r_combed=cut.r_combed, edges=m.edge, singular=sing, index4=index4[sing], scale=s, report=report)
+
+
+def aligned_creases(V: np.ndarray, topo: dict, frames, A: np.ndarray) -> np.ndarray:
+    """Crease edges (core.features) that the field follows in both faces, within CREASE_ALIGN_DEG:
+    they get integer iso-lines, so quads keep the crease instead of cutting it."""
+    creases = sharp_edges(V, topo, frames)
+    ok = np.ones(len(creases), dtype=bool)
+    for side in (0, 1):
+        faces = topo["edge_faces"][creases, side]
+        d = edge_directions(V, topo, frames, creases, faces)
+        ang_d = np.arctan2(d[:, 1], d[:, 0])
+        best = np.full(len(creases), np.inf)
+        for col in (0, 1):
+            vec = A[faces, :, col]
+            diff = (np.arctan2(vec[:, 1], vec[:, 0]) - ang_d + np.pi / 2) % np.pi - np.pi / 2
+            best = np.minimum(best, np.abs(diff))
+        ok &= best < np.radians(CREASE_ALIGN_DEG)
+    return creases[ok]
 
 
 def alignment_weights(F: np.ndarray, singular: np.ndarray) -> np.ndarray:

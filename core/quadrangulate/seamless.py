@@ -7,7 +7,8 @@ side A left of the chain's direction). Around a cut node the copies are reached 
 the chains meeting there; closing the walk gives a constraint per node (between chain
 translations, and the node's position if it is singular), eliminated by substitution where a
 unit (invertible integer) coefficient allows, so integer unknowns give integer translations.
-Boundary vertices put one coordinate per boundary chain on a shared integer unknown.
+Vertices on boundaries and on creases the field follows put one coordinate per chain of such
+edges on a shared integer unknown, so these edges end up on integer iso-lines.
 
 Energy: Σ_f w_f area_f ‖∇(s,t)_f − J_f‖² with P1 gradients, assembled as a sparse
 least-squares operator on the unknowns z = [continuous | integer].
@@ -21,8 +22,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from core.mesh import face_frames
 from core.quadrangulate.cutgraph import CutGraph
+from core.quadrangulate.isolines import iso_constraints
 from core.quadrangulate.jacobian import rotation_powers
 from core.quadrangulate.matching import EdgeMatching
 
@@ -37,7 +38,7 @@ class SeamlessSystem:
     wedge_of_corner: np.ndarray
     num_continuous: int
     num_integer: int
-    integer_kind: list = field(default_factory=list)  # "translation" / "singularity" / "pin" / "boundary" per integer unknown
+    integer_kind: list = field(default_factory=list)  # "translation" / "singularity" / "pin" / "iso" per integer unknown
     cone_slots: dict = field(default_factory=dict)  # singular vertex -> position of its (s,t) among the integer unknowns
     report: dict = field(default_factory=dict)
 
@@ -97,7 +98,11 @@ def build_system(
     index4: np.ndarray,
     jac: np.ndarray,
     boundary_vertex: np.ndarray,
+    iso_edges: np.ndarray,
+    iso_faces: np.ndarray,
 ) -> SeamlessSystem:
+    """The wedge map of the cut mesh; ``iso_edges`` (with their one or two ``iso_faces``) must
+    lie on integer iso-lines: boundary edges and the creases the field follows."""
     n = len(V)
     edges = topo["edges"]
     report: dict = {}
@@ -152,8 +157,7 @@ def build_system(
         for end in (0, 1):
             incident.setdefault(int(ends[end][j]), []).append((j, end))
     constraints: dict[int, _Expr] = {}
-    boundary_wedges = _boundary_wedges(F, topo, W)
-    node_primary: dict[int, int] = {}
+    iso_wedges = _iso_wedges(F, edges, W, iso_edges, iso_faces)
     for p in cut.nodes.tolist():
         arcs = []
         for j, end in incident[p]:
@@ -163,10 +167,9 @@ def build_system(
             c = int(chain_of[e])
             tau = _Expr({("t", c): _I.copy()}) if dir_of[e] > 0 else _Expr({("t", c): -rotation_powers(r)})
             arcs.append((a, b, r, tau))
-        # on the boundary the primary copy is one that holds a boundary edge, so that edge's
+        # on a boundary or crease the primary copy is one that holds such an edge, so that edge's
         # iso-line constraint applies to the vertex's own unknowns
-        start = next((w for w in boundary_wedges.get(p, []) if any(w in arc[:2] for arc in arcs)), arcs[0][0])
-        node_primary[p] = start
+        start = next((w for w in iso_wedges.get(p, []) if any(w in arc[:2] for arc in arcs)), arcs[0][0])
         known = {start: (0, _Expr())}
         closure = _Expr()
         pending = deque(range(len(arcs)))
@@ -226,15 +229,21 @@ def build_system(
     free_t = [c for c in range(n_c) if ("t", c) not in subs]
     free_w = [p for p in np.nonzero(singular)[0].tolist() if ("W", p) not in subs]
     pins = _pins(F, singular, boundary_vertex, cut)
-    beta_coord, n_beta, beta_vertex_coord = _boundary_chains(V, F, topo, jac, W, node_primary)
-    report["boundary_chains"] = n_beta
+    wedge_terms: dict[int, list] = {}
+    for w, c, mat in terms:
+        wedge_terms.setdefault(w, []).append((c, mat))
+    excluded = singular.copy()
+    excluded[pins] = True
+    iso = iso_constraints(V, F, jac, W, wedge_k, wedge_terms, iso_edges, iso_faces, excluded, edges)
+    n_beta = iso.num_beta
+    report["iso_lines"] = n_beta
     report["pinned_vertices"] = len(pins)
 
     cont_col = np.full((n, 2), -1, dtype=np.int64)
     regular = ~singular
     regular[pins] = False
     cont_mask = np.repeat(regular[:, None], 2, axis=1)
-    for (p, j) in beta_vertex_coord:
+    for (p, j) in iso.rows:
         cont_mask[p, j] = False
     n_y = int(cont_mask.sum())
     cont_col[cont_mask] = np.arange(n_y)
@@ -254,7 +263,7 @@ def build_system(
         nxt += 2
         kinds += ["pin"] * 2
     beta_col = nxt + np.arange(n_beta)
-    kinds += ["boundary"] * n_beta
+    kinds += ["iso"] * n_beta
     n_z = nxt + n_beta
 
     def expr_triplets(row0: int, expr: dict, rows, cols, vals):
@@ -273,10 +282,18 @@ def build_system(
     rows += (2 * pr + pj).tolist()
     cols += cont_col[pr, pj].tolist()
     vals += [1.0] * len(pr)
-    for (p, j), bidx in zip(beta_vertex_coord, beta_coord):
+    for (p, j), (sign, bidx, offset) in iso.rows.items():
         rows.append(2 * p + j)
         cols.append(int(beta_col[bidx]))
-        vals.append(1.0)
+        vals.append(sign)
+        for (c, comp), coef in offset.items():
+            var = ("t", c)
+            for v2, mat in (subs[var] if var in subs else {var: _I}).items():
+                for b in range(2):
+                    if mat[comp, b] != 0:
+                        rows.append(2 * p + j)
+                        cols.append(col[v2] + b)
+                        vals.append(coef * mat[comp, b])
     for p in np.nonzero(singular)[0].tolist() + list(pins):
         var = ("W", p)
         expr_triplets(2 * p, subs[var] if var in subs else {var: _I}, rows, cols, vals)
@@ -396,63 +413,14 @@ def _pins(F: np.ndarray, singular: np.ndarray, boundary_vertex: np.ndarray, cut:
     return pins
 
 
-def _boundary_wedges(F: np.ndarray, topo: dict, W: np.ndarray) -> dict[int, list[int]]:
-    """Per boundary vertex, the wedges of its corners in faces with a boundary edge at it."""
-    edges, ef = topo["edges"], topo["edge_faces"]
-    bnd = np.nonzero((ef < 0).any(axis=1))[0]
-    face = ef[bnd].max(axis=1)
+def _iso_wedges(F: np.ndarray, edges: np.ndarray, W: np.ndarray, iso_edges: np.ndarray, iso_faces: np.ndarray) -> dict[int, list[int]]:
+    """Per vertex of an iso edge, the wedges of its corners in that edge's faces."""
     out: dict[int, list[int]] = {}
-    for end in (0, 1):
-        p = edges[bnd, end]
-        for v, w in zip(p.tolist(), W.ravel()[corner_of(F, face, p)].tolist()):
-            out.setdefault(v, []).append(w)
+    for side in range(iso_faces.shape[1] if len(iso_faces) else 0):
+        has = iso_faces[:, side] >= 0
+        face = iso_faces[has, side]
+        for end in (0, 1):
+            p = edges[iso_edges[has], end]
+            for v, w in zip(p.tolist(), W.ravel()[corner_of(F, face, p)].tolist()):
+                out.setdefault(v, []).append(w)
     return out
-
-
-def _boundary_chains(V, F, topo, jac, W, node_primary: dict[int, int]) -> tuple[list[int], int, list[tuple[int, int]]]:
-    """Boundary edges grouped into chains along which one parameter is constant.
-
-    Returns, per constrained (vertex, coordinate), the chain index, the number of chains, and the
-    (vertex, coordinate) list. A vertex where the cut meets the boundary is constrained only by
-    the boundary edge in its primary copy, and chains end there.
-    """
-    edges, ef = topo["edges"], topo["edge_faces"]
-    bnd = np.nonzero((ef < 0).any(axis=1))[0]
-    if len(bnd) == 0:
-        return [], 0, []
-    face = ef[bnd].max(axis=1)
-    a, b = edges[bnd, 0], edges[bnd, 1]
-    d3 = V[b] - V[a]
-    fr = face_frames(V, F)
-    d = np.stack([(d3 * fr.x[face]).sum(1), (d3 * fr.y[face]).sum(1)], axis=1)
-    delta = np.einsum("kij,kj->ki", jac[face], d)
-    coord = np.argmin(np.abs(delta), axis=1)
-    on_cut = np.zeros(len(V), dtype=bool)
-    on_cut[list(node_primary)] = True
-    # vertex -> its boundary edges
-    vert = np.concatenate([a, b])
-    eid = np.concatenate([np.arange(len(bnd)), np.arange(len(bnd))])
-    order = np.argsort(vert, kind="stable")
-    vert, eid = vert[order], eid[order]
-    starts = np.searchsorted(vert, np.arange(len(V) + 1))
-    count = np.diff(starts)
-    pv = np.nonzero((count == 2) & ~on_cut)[0]
-    e1, e2 = eid[starts[pv]], eid[starts[pv] + 1]
-    same = coord[e1] == coord[e2]
-    graph = sp.coo_matrix((np.ones(int(same.sum())), (e1[same], e2[same])), shape=(len(bnd), len(bnd)))
-    n_chain, label = csgraph.connected_components(graph, directed=False)
-    constrained: dict[tuple[int, int], int] = {}
-    for p, x, y in zip(pv.tolist(), e1.tolist(), e2.tolist()):
-        for e in (x, y):
-            constrained.setdefault((p, int(coord[e])), int(label[e]))
-    for p in np.nonzero((count == 2) & on_cut)[0].tolist():
-        for e in eid[starts[p] : starts[p] + 2].tolist():
-            corner = corner_of(F, face[e : e + 1], np.array([p]))[0]
-            if W.ravel()[corner] == node_primary[p]:
-                constrained.setdefault((p, int(coord[e])), int(label[e]))
-                break
-    pairs, chain_ids = list(constrained), list(constrained.values())
-    # renumber chains that constrain at least one vertex
-    used = sorted(set(chain_ids))
-    remap = {c: i for i, c in enumerate(used)}
-    return [remap[c] for c in chain_ids], len(used), pairs
