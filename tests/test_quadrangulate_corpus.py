@@ -41,6 +41,14 @@ def _trimesh_surface(name: str, **kw) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(s.vertices, float), np.asarray(s.faces, np.int64)
 
 
+def _capped_cylinder():
+    """A CAD-like solid: two flat caps meet the side at sharp circular creases."""
+    import trimesh
+
+    V, F = _trimesh_surface("cylinder", radius=0.5, height=1.5, sections=48)
+    return trimesh.remesh.subdivide_to_size(V, F, max_edge=0.1)
+
+
 def _remeshed(V, F, faces: int):
     from core.remesh import isotropic_remesh
 
@@ -163,6 +171,7 @@ CASES = {
     "torus/curvature": (_plain(lambda: torus(64, 32)), "curvature", False, False),
     "sphere/curvature": (_plain(lambda: sphere(4)), "curvature", False, False),
     "cube-remeshed/curvature": (_plain(lambda: _remeshed(*cube(8, quads=False), 4000)), "curvature", False, False),
+    "capped-cylinder/curvature": (_plain(_capped_cylinder), "curvature", False, False),
     "capsule/curvature": (_plain(lambda: _trimesh_surface("capsule", height=2.0, radius=0.5, count=[48, 48])), "curvature", False, False),
     "open-cylinder/curvature": (_plain(_open_cylinder), "curvature", False, False),
     "disc/curvature": (_plain(_disc), "curvature", False, False),
