@@ -13,6 +13,7 @@ from core.subdivide import catmull_clark
 from meshes import MAKEHUMAN
 from training.dataset import (
     HELD_OUT,
+    REVERSIBLE_UNITS,
     build_dataset,
     distance_to,
     in_region,
@@ -168,6 +169,15 @@ def test_no_subject_repeats_a_pose(model):
         seen[spec.subject].add(key)
         bvh += label.startswith("bvh:")
     assert bvh > 20
+
+
+def test_wide_poses_run_only_shoulder_hip_spine_and_neck_units_backwards(model):
+    weights = lambda specs: [(k.split("@")[0], w) for s in specs for k, w in sample_pose(model, s)[1].get("blend", {}).items()]
+    standard, wide = weights(plan(60, 0, 0, seed=0)), weights(plan(60, 0, 0, seed=0, wide_poses=True))
+    assert min(w for _, w in standard) > 0
+    reversed_units = {u for u, w in wide if w < 0}
+    assert reversed_units and all(u.startswith(REVERSIBLE_UNITS) for u in reversed_units)
+    assert any(u.startswith("UpperArm") for u in reversed_units)
 
 
 def test_subject_shape_is_shared_by_its_poses(model):

@@ -62,6 +62,18 @@ def test_training_writes_checkpoints_and_logs(dataset, tmp_path):
     assert log[0]["lr"] == pytest.approx(1e-3 * 0.95)
 
 
+def test_extra_datasets_add_training_samples(dataset, tmp_path):
+    extra = tmp_path / "extra"
+    write_sample(extra / "train/train-s0000-p00.npz", 20, 10, 2.0, "train-s0000")
+    (extra / "manifest.json").write_text(json.dumps({"splits": {"train": ["train/train-s0000-p00.npz"]}}))
+    out = tmp_path / "run"
+    train(TrainOptions(data=str(dataset), extra_data=(str(extra),), out=str(out), epochs=1, epoch_steps=2, faces_per_step=100, progress=False))
+    log = json.loads((out / "log.json").read_text())
+    assert log[0]["train_samples"] == 3 + 1
+    ckpt = torch.load(out / "last.pt", weights_only=True)
+    assert ckpt["manifest_sha256"] == manifest_hash(dataset) + "+" + manifest_hash(extra)
+
+
 def test_training_learns(dataset, tmp_path):
     log_dir = tmp_path / "learn"
     train(TrainOptions(data=str(dataset), out=str(log_dir), epochs=3, epoch_steps=25, lr=2e-3, lr_decay=1.0, faces_per_step=400, progress=False))

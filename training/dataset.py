@@ -45,6 +45,10 @@ BODY_UNITS_PER_BLEND = (2, 4)  # units that move arms, legs, spine or head ...
 OTHER_UNITS_PER_BLEND = 2  # ... plus up to this many hand, foot or face units
 UNIT_AMPLITUDE = (0.3, 0.8)  # each unit's rotation is scaled by a weight in this range ...
 MAX_UNIT_ANGLE_DEG = 45.0  # ... and further so that no bone of the unit turns by more than this
+#: ``--wide-poses``: body units may also run backwards (negative weight) and turn bones up to this
+WIDE_MAX_UNIT_ANGLE_DEG = 90.0
+#: ... for these units only (shoulders, hips, spine, neck): reversed elbows or knees would hyperextend
+REVERSIBLE_UNITS = ("UpperArm", "UpperLeg", "Torso", "Head")
 DETAILS_PER_SUBJECT = 6
 DETAIL_AMPLITUDE = 0.5
 DECORRELATION_TOL = 1e-6
@@ -68,6 +72,7 @@ class SampleSpec:
     subject: str
     pose_index: int
     seed: int
+    wide_poses: bool = False
 
     @property
     def relpath(self) -> str:
@@ -77,13 +82,13 @@ class SampleSpec:
         return np.random.default_rng([self.seed, SPLITS.index(self.split), int(self.subject.rsplit("s", 1)[1]), *salt])
 
 
-def plan(n_train: int, n_val: int, n_test: int, seed: int) -> list[SampleSpec]:
+def plan(n_train: int, n_val: int, n_test: int, seed: int, wide_poses: bool = False) -> list[SampleSpec]:
     """Every sample of the dataset, in a fixed order: subjects get POSES_PER_SUBJECT poses."""
     specs = []
     for split, n in zip(SPLITS, (n_train, n_val, n_test)):
         per = POSES_PER_SUBJECT[split]
         for k in range(n):
-            specs.append(SampleSpec(split, f"{split}-s{k // per:04d}", k % per, seed))
+            specs.append(SampleSpec(split, f"{split}-s{k // per:04d}", k % per, seed, wide_poses))
     return specs
 
 
@@ -139,7 +144,7 @@ def _earlier_bvh_frames(model: MakeHuman, spec: SampleSpec) -> set[tuple[str, in
     """The BVH frames that the subject's earlier poses already use."""
     used: set[tuple[str, int]] = set()
     for k in range(spec.pose_index):
-        earlier = SampleSpec(spec.split, spec.subject, k, spec.seed)
+        earlier = SampleSpec(spec.split, spec.subject, k, spec.seed, spec.wide_poses)
         draw = _bvh_draw(model, earlier, earlier.rng(k, 1))
         if draw is not None:
             used.add(draw)
@@ -171,10 +176,14 @@ def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
         units[int(rng.integers(len(units)))] = str(rng.choice(held))
         label = "units:heldout"
     blend = {}
+    max_angle = WIDE_MAX_UNIT_ANGLE_DEG if spec.wide_poses else MAX_UNIT_ANGLE_DEG
     for u in units:
         key = str(u) + ("@mirror" if rng.uniform() < 0.5 else "")
-        cap = MAX_UNIT_ANGLE_DEG / max(model.unit_max_angle_deg(str(u)), 1e-9)
-        blend[key] = blend.get(key, 0.0) + float(rng.uniform(*UNIT_AMPLITUDE)) * min(1.0, cap)
+        cap = max_angle / max(model.unit_max_angle_deg(str(u)), 1e-9)
+        weight = float(rng.uniform(*UNIT_AMPLITUDE)) * min(1.0, cap)
+        if spec.wide_poses and str(u).startswith(REVERSIBLE_UNITS) and rng.uniform() < 0.5:
+            weight = -weight  # the unit's motion reversed: arms up instead of down, and so on
+        blend[key] = blend.get(key, 0.0) + weight
     return label, {"source": "units", "blend": blend}
 
 
@@ -336,6 +345,7 @@ def manifest(specs: list[SampleSpec], faces: int, seed: int, done: set[str], mod
         "version": VERSION,
         "faces": faces,
         "seed": seed,
+        "poses": "wide" if specs and specs[0].wide_poses else "standard",
         "units": "decimetre",
         "split_rule": SPLIT_RULE,
         "splits": splits,
@@ -364,7 +374,7 @@ def stale_samples(model: MakeHuman, out: Path, specs: list[SampleSpec]) -> set[s
 
 
 def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: int, n_test: int, faces: int,
-                  workers: int = 1, seed: int = 0, progress: bool = True) -> dict:
+                  workers: int = 1, seed: int = 0, progress: bool = True, wide_poses: bool = False) -> dict:
     """Build (or finish) a dataset; returns {"built", "skipped", "failed": [...], "seconds", "manifest"}."""
     makehuman, out = str(Path(makehuman).resolve()), Path(out)
     model = load_model(makehuman)
@@ -372,10 +382,11 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
     mpath = out / "manifest.json"
     if mpath.is_file():
         old = json.loads(mpath.read_text())
-        if old.get("faces") != faces or old.get("seed") != seed:
-            raise MeshError("dataset_mismatch", f"{out} holds a dataset with faces={old.get('faces')}, seed={old.get('seed')}; "
-                            "use another --out or the same --faces/--seed.")
-    specs = plan(n_train, n_val, n_test, seed)
+        poses = "wide" if wide_poses else "standard"
+        if old.get("faces") != faces or old.get("seed") != seed or old.get("poses", "standard") != poses:
+            raise MeshError("dataset_mismatch", f"{out} holds a dataset with faces={old.get('faces')}, seed={old.get('seed')}, "
+                            f"poses={old.get('poses', 'standard')}; use another --out or the same --faces/--seed/--wide-poses.")
+    specs = plan(n_train, n_val, n_test, seed, wide_poses)
     position: dict[str, float] = {}  # how far into its split a sample is, 0..1
     for split in SPLITS:
         same = [s for s in specs if s.split == split]

@@ -451,8 +451,9 @@ class MakeHuman:
         """World-axis local rotations W_j of a pose-unit blend.
 
         ``blend`` maps "Unit" (as defined, left side) or "Unit@mirror" (applied to the mirrored
-        bones, mirrored across x = 0) to a weight in [0, 1]; each unit's rotation is scaled by its
-        weight (same axis, weight × angle), applied in the bone's rest frame.
+        bones, mirrored across x = 0) to a weight in [-1, 1]; each unit's rotation is scaled by its
+        weight (same axis, weight × angle; a negative weight runs the unit backwards), applied in the
+        bone's rest frame.
         """
         idx = skel.index()
         W: dict[int, np.ndarray] = {}

@@ -51,6 +51,8 @@ class TrainOptions:
     no_local: bool = False
     spiral_reference: tuple[float, float, float] | None = None
     local_frame: bool = False
+    #: more dataset directories whose train splits are added to ``data``'s
+    extra_data: tuple[str, ...] = ()
     init: str | None = None
     max_train: int | None = None
     max_steps: int | None = None
@@ -169,6 +171,8 @@ def train(options: TrainOptions) -> dict:
                 train_files, val_files = split_files(options.data, "train"), split_files(options.val_data, "val")
             else:
                 train_files, val_files = _split_for_training(options.data)
+            for extra in options.extra_data:
+                train_files = train_files + split_files(extra, "train")
             if options.max_train:
                 train_files = train_files[: options.max_train]
             if not train_files:
@@ -215,7 +219,8 @@ def train(options: TrainOptions) -> dict:
                       **{f"val_{k}": v for k, v in metrics.items()}}
             log.append(record)
             _write_logs(out, log)
-            data_hash = manifest_hash(options.data)
+            # one manifest hash per dataset, "+"-joined when extra datasets were added
+            data_hash = "+".join(manifest_hash(d) for d in (options.data, *options.extra_data))
             save_checkpoint(out / "last.pt", model, metrics, data_hash, options, epoch, step)
             if metrics and metrics["mean_angle_deg"] < best["mean_angle_deg"]:
                 best = {**metrics, "epoch": epoch, "step": step}

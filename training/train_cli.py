@@ -13,6 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the frame-field network on a dataset built by `quadfield dataset`")
     p.add_argument("--data", required=True, help="dataset directory with manifest.json")
     p.add_argument("--val-data", default=None, help="take the val split from this dataset directory instead")
+    p.add_argument("--extra-data", nargs="+", default=[], metavar="DIR", help="add the train splits of these datasets")
     p.add_argument("--config", choices=sorted(CONFIGS), default="small")
     p.add_argument("--epochs", type=int, default=20)
     p.add_argument("--loss", choices=LOSS_NAMES, default="vm-rel")
@@ -52,7 +53,7 @@ def _cmd_train(args) -> int:
     from training.train import TrainOptions, train
 
     options = TrainOptions(
-        data=args.data, val_data=args.val_data, out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
+        data=args.data, val_data=args.val_data, extra_data=tuple(args.extra_data), out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
         size_weight=args.size_weight, lr=args.lr, lr_decay=args.lr_decay, faces_per_step=args.faces_per_step,
         rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, local_frame=args.local_frame, init=args.init,
         max_train=args.max_train, max_steps=args.max_steps, epoch_steps=args.epoch_steps, threads=args.threads, seed=args.seed,
