@@ -263,7 +263,7 @@ def validate(
     faces = faces[np.sort(keep)]
 
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
+    _, counts = unique_pairs(edges, return_counts=True)
     nonmanifold = int((counts > 2).sum())
     if nonmanifold:
         raise MeshError(
@@ -297,8 +297,7 @@ def _orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, int]:
 
     m = len(faces)
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    _, edge_id = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True)
-    edge_id = edge_id.reshape(-1)
+    _, edge_id = unique_pairs(np.sort(directed, axis=1), return_inverse=True)
     order = np.argsort(edge_id, kind="stable")
     pair = np.nonzero(edge_id[order][1:] == edge_id[order][:-1])[0]
     h0, h1 = order[pair], order[pair + 1]
@@ -342,6 +341,22 @@ def _orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, int]:
     return out, int(sel.sum())
 
 
+def unique_pairs(pairs: np.ndarray, return_inverse: bool = False, return_counts: bool = False):
+    """``np.unique(pairs, axis=0, ...)`` for (k,2) non-negative integer rows, ~20x faster.
+
+    One int64 key per row (a·n + b) sorts exactly like the rows, so the result and its
+    order are the same as np.unique's.
+    """
+    pairs = np.asarray(pairs, dtype=np.int64)
+    n = np.int64(pairs.max() + 1) if len(pairs) else np.int64(1)
+    res = np.unique(pairs[:, 0] * n + pairs[:, 1], return_inverse=return_inverse, return_counts=return_counts)
+    keys, extra = (res[0], list(res[1:])) if isinstance(res, tuple) else (res, [])
+    if return_inverse:
+        extra[0] = extra[0].reshape(-1)
+    rows = np.stack([keys // n, keys % n], axis=1)
+    return (rows, *extra) if extra else rows
+
+
 def edge_topology(faces: np.ndarray) -> dict:
     """Unique undirected edges of a triangle mesh and, per edge, its one or two faces.
 
@@ -352,11 +367,7 @@ def edge_topology(faces: np.ndarray) -> dict:
     m = len(faces)
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     und = np.sort(directed, axis=1)
-    # unique rows through one int64 key per edge: same order as np.unique(axis=0), ~20x faster
-    n = np.int64(und.max() + 1) if m else np.int64(1)
-    keys, edge_id = np.unique(und[:, 0] * n + und[:, 1], return_inverse=True)
-    edges = np.stack([keys // n, keys % n], axis=1)
-    edge_id = edge_id.reshape(-1)
+    edges, edge_id = unique_pairs(und, return_inverse=True)
     edge_faces = np.full((len(edges), 2), -1, dtype=np.int64)
     face_of = np.repeat(np.arange(m), 3)
     forward = directed[:, 0] == und[:, 0]

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.mesh import MeshError
+from core.mesh import MeshError, unique_pairs
 
 
 def polygons_to_quads(vertices: np.ndarray, polygons: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -22,8 +22,7 @@ def polygons_to_quads(vertices: np.ndarray, polygons: list[list[int]]) -> tuple[
 def quad_edges(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique undirected edges (E,2) and, per edge, how many quads use it."""
     e = np.sort(np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-    edges, counts = np.unique(e, axis=0, return_counts=True)
-    return edges, counts
+    return unique_pairs(e, return_counts=True)
 
 
 def boundary_vertices(quads: np.ndarray, num_vertices: int) -> np.ndarray:
@@ -53,7 +52,7 @@ def topology_report(quads: np.ndarray, num_vertices: int) -> dict:
     """Manifoldness, closedness, orientation consistency and Euler characteristic."""
     directed = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
     edges, counts = quad_edges(quads)
-    _, dcounts = np.unique(directed, axis=0, return_counts=True)
+    _, dcounts = unique_pairs(directed, return_counts=True)
     used = np.unique(quads)
     return {
         "manifold_edges": bool((counts <= 2).all()),

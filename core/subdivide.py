@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse import coo_matrix
 
+from core.mesh import unique_pairs
+
 
 def catmull_clark(vertices: np.ndarray, quads: np.ndarray, steps: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Subdivide ``steps`` times. Every quad becomes four; vertex order is kept.
@@ -25,7 +27,7 @@ def _step(V: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     half = np.stack([Q, np.roll(Q, -1, axis=1)], axis=2).reshape(-1, 2)  # edge c -> c+1 of each quad
     und = np.sort(half, axis=1)
-    edges, edge_id = np.unique(und, axis=0, return_inverse=True)
+    edges, edge_id = unique_pairs(und, return_inverse=True)
     edge_id = edge_id.reshape(-1)
     E = len(edges)
     face_of_half = np.repeat(np.arange(k), 4)

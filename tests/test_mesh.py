@@ -112,3 +112,15 @@ def test_face_frames_are_orthonormal_and_follow_the_convention():
     assert np.allclose(fr.p, V[F].mean(1))
     local = np.random.default_rng(0).normal(size=(len(F), 2))
     assert np.allclose(fr.to_local(fr.to_world(local)), local)
+
+
+def test_unique_pairs_matches_numpy_unique_rows():
+    from core.mesh import unique_pairs
+
+    pairs = np.random.default_rng(0).integers(0, 50, size=(2000, 2))
+    rows, inverse, counts = np.unique(pairs, axis=0, return_inverse=True, return_counts=True)
+    fast_rows, fast_inverse, fast_counts = unique_pairs(pairs, return_inverse=True, return_counts=True)
+    assert np.array_equal(rows, fast_rows) and np.array_equal(counts, fast_counts)
+    assert np.array_equal(inverse.reshape(-1), fast_inverse)
+    assert np.array_equal(unique_pairs(pairs), rows)
+    assert unique_pairs(np.zeros((0, 2), np.int64)).shape == (0, 2)

@@ -20,6 +20,8 @@ from __future__ import annotations
 import igl
 import numpy as np
 
+from core.mesh import edge_topology, unique_pairs
+
 #: an output loop counts as a hole of an open input only this many median edge lengths from its boundary
 HOLE_DISTANCE = 0.5
 #: even loops up to this length get a star; longer ones are split first
@@ -149,14 +151,13 @@ def _clockwise_first(vertices: np.ndarray, quads: np.ndarray, v: int, u: int, ca
 
 def _has_boundary(quads: np.ndarray) -> bool:
     e = np.sort(np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-    return bool((np.unique(e, axis=0, return_counts=True)[1] == 1).any())
+    return bool((unique_pairs(e, return_counts=True)[1] == 1).any())
 
 
 def _hole_test(tv: np.ndarray, tf: np.ndarray, distance: float):
     """Predicate on loop positions: True when the loop is not (part of) an input boundary."""
     from scipy.spatial import cKDTree
 
-    from core.mesh import edge_topology
 
     topo = edge_topology(tf)
     bnd = topo["edges"][(topo["edge_faces"] < 0).any(axis=1)]
