@@ -14,7 +14,7 @@ from scipy.sparse import csgraph
 from core.mesh import FaceFrames
 
 #: an interior edge is sharp when its two face normals differ by more than this
-FEATURE_ANGLE_DEG = 50.0
+FEATURE_ANGLE_DEG = 60.0
 #: a crease chain continues through a vertex when its two sharp edges turn by less than this
 CHAIN_TURN_DEG = 30.0
 #: creases are chains of at least this many sharp edges
@@ -26,12 +26,17 @@ def sharp_edges(vertices: np.ndarray, topo: dict, frames: FaceFrames, angle_deg:
 
     ``topo`` is :func:`core.mesh.edge_topology` of the faces ``frames`` was built from.
     """
+    return crease_chains(vertices, topo, frames, angle_deg)[0]
+
+
+def crease_chains(vertices: np.ndarray, topo: dict, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> tuple[np.ndarray, np.ndarray]:
+    """(crease edge ids, chain label of each): see :func:`sharp_edges`."""
     ef = topo["edge_faces"]
     interior = np.nonzero((ef >= 0).all(axis=1))[0]
     cos = (frames.n[ef[interior, 0]] * frames.n[ef[interior, 1]]).sum(1)
     sharp = interior[cos < np.cos(np.radians(angle_deg))]
     if len(sharp) == 0:
-        return sharp
+        return sharp, sharp
     e = topo["edges"][sharp]
     k = len(sharp)
     vert = e.ravel()
@@ -50,8 +55,8 @@ def sharp_edges(vertices: np.ndarray, topo: dict, frames: FaceFrames, angle_deg:
     a, b = eid[pairs][straight], eid[pairs + 1][straight]
     graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(k, k))
     _, label = csgraph.connected_components(graph, directed=False)
-    size = np.bincount(label)
-    return sharp[size[label] >= MIN_CHAIN_EDGES]
+    keep = np.bincount(label)[label] >= MIN_CHAIN_EDGES
+    return sharp[keep], label[keep]
 
 
 def edge_directions(vertices: np.ndarray, topo: dict, frames: FaceFrames, edge_ids: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -200,7 +200,7 @@ CASES = {
 #: size (quads twice the input's mean edge) flat quads chord fingers and curved patches, and the
 #: remeshed cube has no crease left to follow (the remesh bevels its edges), so quads cut across the bevel.
 KNOWN_FAILURES = {
-    "cube-remeshed/curvature": "Hausdorff 2.3% (the remesh chamfers the cube's edges: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
+    "cube-remeshed/curvature": "Hausdorff 1.7% (the remesh chamfers the cube's edges: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
     "noisy-sphere/curvature": "Hausdorff 1.0% (folded patches of the noisy field, many flipped triangles)",
 }
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.features import edge_directions, sharp_edges
+from core.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
 from core.field import FrameField
 from core.mesh import MeshError, TriMesh, edge_topology
 from core.quadrangulate import energy, jacobian, matching
@@ -159,9 +159,12 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
 
 
 def aligned_creases(V: np.ndarray, topo: dict, frames, A: np.ndarray) -> np.ndarray:
-    """Crease edges (core.features) that the field follows in both faces, within CREASE_ALIGN_DEG:
-    they get integer iso-lines, so quads keep the crease instead of cutting it."""
-    creases = sharp_edges(V, topo, frames)
+    """Crease edges (core.features) that the field follows in both faces, within CREASE_ALIGN_DEG,
+    where at least MIN_CHAIN_EDGES of their chain do: they get integer iso-lines, so quads keep
+    the crease instead of cutting it (a few stray aligned edges on a smooth surface do not)."""
+    creases, chain = crease_chains(V, topo, frames)
+    if len(creases) == 0:
+        return creases
     ok = np.ones(len(creases), dtype=bool)
     for side in (0, 1):
         faces = topo["edge_faces"][creases, side]
@@ -173,7 +176,8 @@ def aligned_creases(V: np.ndarray, topo: dict, frames, A: np.ndarray) -> np.ndar
             diff = (np.arctan2(vec[:, 1], vec[:, 0]) - ang_d + np.pi / 2) % np.pi - np.pi / 2
             best = np.minimum(best, np.abs(diff))
         ok &= best < np.radians(CREASE_ALIGN_DEG)
-    return creases[ok]
+    aligned_per_chain = np.bincount(chain[ok], minlength=int(chain.max()) + 1)
+    return creases[ok & (aligned_per_chain[chain] >= MIN_CHAIN_EDGES)]
 
 
 def alignment_weights(F: np.ndarray, singular: np.ndarray) -> np.ndarray:
