@@ -49,16 +49,22 @@ def _register_core(sub: argparse._SubParsersAction) -> None:
 
 
 def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length: float | None = None):
-    """Frame field of a loaded mesh by the named method (shared by CLI and service)."""
+    """Frame field of a loaded mesh by the named method, with its singular vertices (shared by CLI
+    and service)."""
     if method == "curvature":
         from core.curvature import curvature_field
 
-        return curvature_field(mesh, edge_length=edge_length)
-    if method == "learned":
+        ff = curvature_field(mesh, edge_length=edge_length)
+    elif method == "learned":
         from core.infer import learned_field
 
-        return learned_field(mesh, checkpoint=checkpoint)
-    raise CliError(f"unknown field method '{method}'")
+        ff = learned_field(mesh, checkpoint=checkpoint)
+    else:
+        raise CliError(f"unknown field method '{method}'")
+    from core.quadrangulate.singularities import field_singularities
+
+    ff.singularities = field_singularities(mesh, ff)
+    return ff
 
 
 def _cmd_gt_field(args) -> int:

@@ -43,6 +43,7 @@ def quadrangulate(
     from core.quadrangulate.cleanup import check_parametrization, clean
     from core.quadrangulate.extract import extract_quads
     from core.quadrangulate.parametrize import StageClock, parametrize
+    from core.quadrangulate.singularities import singularity_records
 
     clock = StageClock(time_limit)
     param = parametrize(mesh, field, scale=scale, target_faces=target_faces, clock=clock)
@@ -59,16 +60,12 @@ def quadrangulate(
     clock.start("cleanup")
     vertices, quads, checks = clean(mesh.vertices, mesh.faces, extracted.vertices, extracted.quads)
     clock.stop()
-    V = mesh.vertices
     irregular = irregular_vertices(quads, len(vertices))
     report = {
         "faces": int(len(quads)),
         "vertices": int(len(vertices)),
         "irregular_vertices": {str(k): int(len(ids)) for k, ids in sorted(irregular.items())},
-        "singularities": [
-            {"vertex": int(v), "index": float(k) / 4.0, "valence": int(4 - k), "position": V[v].round(9).tolist()}
-            for v, k in zip(param.singular.tolist(), param.index4.tolist())
-        ],
+        "singularities": singularity_records(mesh.vertices, param.singular, param.index4),
         "flipped_triangles": int(param.report["flipped_triangles"]),
         "timings": dict(clock.timings),
         "parametrization": param.report,
