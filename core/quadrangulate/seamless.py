@@ -228,7 +228,10 @@ def build_system(
     # ---- unknowns
     free_t = [c for c in range(n_c) if ("t", c) not in subs]
     free_w = [p for p in np.nonzero(singular)[0].tolist() if ("W", p) not in subs]
-    pins = _pins(F, singular, boundary_vertex, cut)
+    # a component with iso-lines is anchored by them, as by a boundary: a pin there would sit off the integers
+    on_iso = boundary_vertex.copy()
+    on_iso[edges[iso_edges].ravel()] = True
+    pins = _pins(F, singular, on_iso, cut)
     wedge_terms: dict[int, list] = {}
     for w, c, mat in terms:
         wedge_terms.setdefault(w, []).append((c, mat))
@@ -391,7 +394,7 @@ def _eliminate(constraints: dict[int, _Expr], cut: CutGraph, singular: np.ndarra
 
 
 def _pins(F: np.ndarray, singular: np.ndarray, boundary_vertex: np.ndarray, cut: CutGraph) -> list[int]:
-    """One vertex per connected component without singular or boundary vertices: fixes the translation."""
+    """One vertex per connected component without singular or boundary/iso-line vertices: fixes the translation."""
     n = len(singular)
     rows = np.concatenate([F[:, 0], F[:, 1]])
     cols = np.concatenate([F[:, 1], F[:, 2]])
