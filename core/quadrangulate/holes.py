@@ -6,7 +6,8 @@ or, for an open input, when all its vertices are farther than ``HOLE_DISTANCE`` 
 lengths from the input's boundary. Holes are closed with quads only:
 
 - odd loops come in pairs (a quad mesh has an even number of boundary edges); a strip of quads
-  running from one odd hole to another is split lengthwise, which adds one edge to each;
+  running from an odd hole to another hole is split lengthwise, which adds one edge to each (a
+  strip that ends at an even hole passes the oddness on, for when no strip joins two odd ones);
 - loops longer than ``MAX_STAR`` are split along a chord of new vertices into two even loops;
 - an even loop of 4 becomes one quad, a longer one a star of n/2 quads around a centre vertex
   (the loop's mean projected onto the input), starting at the vertex that gives the flatter,
@@ -28,6 +29,8 @@ HOLE_DISTANCE = 0.5
 MAX_STAR = 16
 #: longest quad strip split to fix the parity of two odd holes
 MAX_STRIP = 400
+#: strip splits tried while fixing parities (a strip to an even hole moves the oddness, so keep it bounded)
+MAX_PARITY_SPLITS = 8
 
 
 def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -54,9 +57,8 @@ def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.nda
         return vertices, quads, report
 
     project = lambda p: _project(tv, tf, p)
-    odd = [h for h in holes if len(h) % 2]
-    if len(odd) >= 2:
-        vertices, quads, paired = _pair_odd_holes(vertices, quads, odd, project)
+    if sum(len(h) % 2 for h in holes) >= 2:
+        vertices, quads, paired = _pair_odd_holes(vertices, quads, holes, project)
         report["odd_holes_paired"] = paired
         holes = [loop for loop in boundary_loops(quads, vertices) if is_hole(vertices[loop])]
 
@@ -253,23 +255,27 @@ def _split_long(vertices: np.ndarray, loop: np.ndarray, median: float, project, 
     return extra, done
 
 
-def _pair_odd_holes(vertices: np.ndarray, quads: np.ndarray, odd: list[np.ndarray], project) -> tuple[np.ndarray, np.ndarray, int]:
-    """Split quad strips joining pairs of odd holes (each gains one edge); (vertices, quads, pairs)."""
-    paired = 0
-    remaining = [set(h.tolist()) for h in odd]
-    while len(remaining) >= 2:
-        strip = _shortest_strip(quads, remaining)
+def _pair_odd_holes(vertices: np.ndarray, quads: np.ndarray, holes: list[np.ndarray], project) -> tuple[np.ndarray, np.ndarray, int]:
+    """Fix the parity of odd holes by splitting quad strips that start at one (each end gains one
+    edge); (vertices, quads, splits). A strip that reaches an even hole passes the oddness on to it,
+    which helps where no straight strip joins two odd holes; at most MAX_PARITY_SPLITS splits."""
+    sets = [set(h.tolist()) for h in holes]
+    odd = [len(h) % 2 == 1 for h in holes]
+    splits = 0
+    while sum(odd) >= 2 and splits < MAX_PARITY_SPLITS:
+        strip = _shortest_strip(quads, sets, odd)
         if strip is None:
             break
         quad_ids, entry, (i, j) = strip
         vertices, quads = _split_strip(vertices, quads, quad_ids, entry, project)
-        remaining = [r for k, r in enumerate(remaining) if k not in (i, j)]
-        paired += 1
-    return vertices, quads, paired
+        odd[i], odd[j] = not odd[i], not odd[j]
+        splits += 1
+    return vertices, quads, splits
 
 
-def _shortest_strip(quads: np.ndarray, holes: list[set]):
-    """Shortest quad strip from a boundary edge of one odd hole to one of another: (quads, entry edge slots, (i, j))."""
+def _shortest_strip(quads: np.ndarray, holes: list[set], odd: list[bool]):
+    """Best quad strip from a boundary edge of an odd hole to one of another hole: one ending at an
+    odd hole first, then the shortest; (quads, entry edge slots, (start hole, end hole)) or None."""
     nxt = np.roll(quads, -1, 1)
     directed = {(int(a), int(b)): (q, k) for q, row in enumerate(quads) for k, (a, b) in enumerate(zip(row, nxt[q]))}
     owner = {}
@@ -277,8 +283,10 @@ def _shortest_strip(quads: np.ndarray, holes: list[set]):
         for h, verts in enumerate(holes):
             if a in verts and b in verts:
                 owner[(a, b)] = h
-    best = None
+    best, best_key = None, None
     for (a, b), h in owner.items():
+        if not odd[h]:
+            continue
         q, k = directed[(a, b)]
         quad_ids, entry, visited = [], [], set()
         while len(quad_ids) < MAX_STRIP and q not in visited:
@@ -288,8 +296,9 @@ def _shortest_strip(quads: np.ndarray, holes: list[set]):
             c, d = int(quads[q, (k + 2) % 4]), int(quads[q, (k + 3) % 4])
             if (d, c) not in directed:
                 end = owner.get((c, d))
-                if end is not None and end != h and (best is None or len(quad_ids) < len(best[0])):
-                    best = (list(quad_ids), list(entry), (h, end))
+                key = None if end is None or end == h else (not odd[end], len(quad_ids))
+                if key is not None and (best_key is None or key < best_key):
+                    best, best_key = (list(quad_ids), list(entry), (h, end)), key
                 break
             q, k = directed[(d, c)]
     return best
