@@ -201,7 +201,7 @@ CASES = {
 #: remeshed cube has no crease left to follow (the remesh bevels its edges), so quads cut across the bevel.
 KNOWN_FAILURES = {
     "cube-remeshed/curvature": "Hausdorff 1.7% (the remesh chamfers the cube's edges: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
-    "noisy-sphere/curvature": "Hausdorff 1.0% (folded patches of the noisy field, many flipped triangles)",
+    "noisy-sphere/curvature": "Hausdorff 1.0% (noise spikes reach ~0.95% of the diagonal; quads at the input edge length cannot follow single-vertex spikes)",
 }
 
 
