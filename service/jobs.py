@@ -63,14 +63,20 @@ class JobService:
         return self.store.delete(job_id)
 
     # ------------------------------------------------------------------ executor callbacks
+    # After stop() the store is closing: a job still running then is not written to any more; it
+    # stays unfinished in the store, and the next start fails it as "interrupted" with the reason.
     def started(self, job_id: str, worker: dict) -> None:
-        self.store.update(job_id, status="running", started=time.time(), worker=worker)
+        if not self._stop.is_set():
+            self.store.update(job_id, status="running", started=time.time(), worker=worker)
 
     def progress(self, job_id: str, stage: str, fraction: float) -> None:
-        self.store.update(job_id, status="running", stage=stage, progress=round(float(fraction), 4))
+        if not self._stop.is_set():
+            self.store.update(job_id, status="running", stage=stage, progress=round(float(fraction), 4))
 
     def finished(self, job_id: str, outcome) -> None:
         """Record an :class:`service.pool.Outcome` (files of a success are already in the job dir)."""
+        if self._stop.is_set():
+            return
         now = time.time()
         job = self.store.get(job_id)
         if job is None:  # deleted while running

@@ -211,6 +211,23 @@ def test_unfinished_jobs_fail_after_restart(tmp_path):
     assert job["status"] == "failed" and job["error"]["code"] == "interrupted"
 
 
+def test_a_job_still_running_at_shutdown_is_failed_as_interrupted_on_the_next_start(tmp_path):
+    """Callbacks of a job that outlives stop() do not touch the closed store; the restart reports it."""
+    from service.pool import Outcome
+
+    settings = make_settings(tmp_path)
+    with TestClient(create_app(settings)) as c:
+        jobs = c.app.state.ctx.jobs
+        jobs.store.create("late", {}, "local")
+        jobs.started("late", {"host": "h", "pid": 1, "backend": "local"})
+    # the app has stopped and closed its store; the job's thread reports in only now
+    jobs.progress("late", "quadrangulate", 0.5)
+    jobs.finished("late", Outcome("error", code="worker_crashed", detail="killed"))
+    with TestClient(create_app(settings)) as c:
+        job = c.get("/v1/jobs/late").json()
+    assert job["status"] == "failed" and job["error"]["code"] == "interrupted"
+
+
 def test_settings_from_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("QUADFIELD_MAX_FACES", "1234")
     monkeypatch.setenv("QUADFIELD_JOB_TIME_LIMIT_S", "7.5")
