@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.mesh import face_frames
 from core.quadrangulate.jacobian import rotation_powers
 
 Offset = dict  # (chain, component) -> coefficient: a linear form in the chain translations
@@ -70,20 +69,18 @@ class _AffineUnionFind:
         self.parent[rb] = (ra, sb * sign * sa, _scaled(_add(_add(_scaled(oa, sign), offset), ob, -1.0), sb))
 
 
-def iso_constraints(V: np.ndarray, F: np.ndarray, jac: np.ndarray, W: np.ndarray, wedge_k: np.ndarray,
-                    wedge_terms: dict, iso_edges: np.ndarray, iso_faces: np.ndarray, excluded: np.ndarray,
+def iso_constraints(F: np.ndarray, jac: np.ndarray, W: np.ndarray, wedge_k: np.ndarray, wedge_terms: dict,
+                    iso_edges: np.ndarray, iso_faces: np.ndarray, iso_dirs: np.ndarray, excluded: np.ndarray,
                     edges: np.ndarray) -> IsoConstraints:
     """The constrained vertex coordinates of the iso edges (``iso_faces[:, 0]`` is the face each
-    edge is read in; ``wedge_terms`` maps a wedge to its [(chain, M)]). Singular and pinned
-    vertices (``excluded``) are left alone: they have integer positions of their own."""
+    edge is read in, ``iso_dirs`` its direction in that face's basis; ``wedge_terms`` maps a wedge
+    to its [(chain, M)]). Singular and pinned vertices (``excluded``) are left alone: they have
+    integer positions of their own."""
     if len(iso_edges) == 0:
         return IsoConstraints({}, 0)
-    fr = face_frames(V, F)
     face = iso_faces[:, 0]
     a, b = edges[iso_edges, 0], edges[iso_edges, 1]
-    d3 = V[b] - V[a]
-    d = np.stack([(d3 * fr.x[face]).sum(1), (d3 * fr.y[face]).sum(1)], axis=1)
-    coord = np.argmin(np.abs(np.einsum("kij,kj->ki", jac[face], d)), axis=1)
+    coord = np.argmin(np.abs(np.einsum("kij,kj->ki", jac[face], iso_dirs)), axis=1)
     first: dict[tuple[int, int], tuple[int, float, Offset]] = {}  # (p, i) -> (β, σ, L): X = σ β + L
     uf = _AffineUnionFind()
     for end in (a, b):

@@ -53,6 +53,18 @@ def frame_matrices(local_u: np.ndarray, local_v: np.ndarray) -> tuple[np.ndarray
     return A, {"frames_flipped_v": int(clockwise.sum()), "frames_degenerate": int(bad.sum())}
 
 
+def line_offsets(A: np.ndarray, faces: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Signed angle in [-π/2, π/2) from each (k,2) direction to the nearer of u, v of its face
+    (as lines, so ± a vector counts the same)."""
+    ang_d = np.arctan2(directions[:, 1], directions[:, 0])
+    best = None
+    for col in (0, 1):
+        vec = A[faces, :, col]
+        diff = (np.arctan2(vec[:, 1], vec[:, 0]) - ang_d + np.pi / 2) % np.pi - np.pi / 2
+        best = diff if best is None else np.where(np.abs(diff) < np.abs(best), diff, best)
+    return best
+
+
 def snap_to_boundary(A: np.ndarray, boundary_face: np.ndarray, boundary_dir: np.ndarray) -> np.ndarray:
     """Rotate the frames of boundary faces so the nearer of u, v (as a line) is along the edge.
 
@@ -61,14 +73,7 @@ def snap_to_boundary(A: np.ndarray, boundary_face: np.ndarray, boundary_dir: np.
     """
     A = A.copy()
     faces, first = np.unique(boundary_face, return_index=True)
-    d = boundary_dir[first]
-    ang_d = np.arctan2(d[:, 1], d[:, 0])
-    best = None
-    for col in (0, 1):
-        vec = A[faces, :, col]
-        diff = np.arctan2(vec[:, 1], vec[:, 0]) - ang_d
-        diff = (diff + np.pi / 2) % np.pi - np.pi / 2  # line angle difference in [-π/2, π/2)
-        best = diff if best is None else np.where(np.abs(diff) < np.abs(best), diff, best)
+    best = line_offsets(A, faces, boundary_dir[first])
     c, s = np.cos(-best), np.sin(-best)
     rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
     A[faces] = rot @ A[faces]

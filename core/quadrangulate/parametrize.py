@@ -88,10 +88,11 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     report["aligned_crease_edges"] = int(len(creases))
     iso_edges = np.concatenate([bnd_edges, creases])
     iso_faces = np.concatenate([np.stack([ef[bnd_edges].max(axis=1), np.full(len(bnd_edges), -1)], 1), ef[creases]])
+    iso_dirs = edge_directions(V, topo, frames, iso_edges, iso_faces[:, 0])
     if len(iso_edges):
         faces = np.concatenate([iso_faces[:, 0], ef[creases, 1]])
-        ids = np.concatenate([iso_edges, creases])
-        A = jacobian.snap_to_boundary(A, faces, edge_directions(V, topo, frames, ids, faces))
+        dirs = np.concatenate([iso_dirs, edge_directions(V, topo, frames, creases, ef[creases, 1])])
+        A = jacobian.snap_to_boundary(A, faces, dirs)
     s = jacobian.global_scale(A, frames.area, target_faces, scale)
     report["scale"] = s
     report["expected_quads"] = jacobian.expected_quads(A, frames.area) / s**2
@@ -113,7 +114,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
 
     clock.start("seamless_system")
-    system = build_system(V, F, topo, m, cut, index4, jac, boundary_vertex, iso_edges, iso_faces)
+    system = build_system(V, F, topo, m, cut, index4, jac, boundary_vertex, iso_edges, iso_faces, iso_dirs)
     report.update(system.report)
     P = energy.local_corners(V, F, frames.x, frames.y)
     grads, area = energy.basis_gradients(P)
@@ -168,14 +169,8 @@ def aligned_creases(V: np.ndarray, topo: dict, frames, A: np.ndarray) -> np.ndar
     ok = np.ones(len(creases), dtype=bool)
     for side in (0, 1):
         faces = topo["edge_faces"][creases, side]
-        d = edge_directions(V, topo, frames, creases, faces)
-        ang_d = np.arctan2(d[:, 1], d[:, 0])
-        best = np.full(len(creases), np.inf)
-        for col in (0, 1):
-            vec = A[faces, :, col]
-            diff = (np.arctan2(vec[:, 1], vec[:, 0]) - ang_d + np.pi / 2) % np.pi - np.pi / 2
-            best = np.minimum(best, np.abs(diff))
-        ok &= best < np.radians(CREASE_ALIGN_DEG)
+        offset = jacobian.line_offsets(A, faces, edge_directions(V, topo, frames, creases, faces))
+        ok &= np.abs(offset) < np.radians(CREASE_ALIGN_DEG)
     aligned_per_chain = np.bincount(chain[ok], minlength=int(chain.max()) + 1)
     return creases[ok & (aligned_per_chain[chain] >= MIN_CHAIN_EDGES)]
 

@@ -100,9 +100,11 @@ def build_system(
     boundary_vertex: np.ndarray,
     iso_edges: np.ndarray,
     iso_faces: np.ndarray,
+    iso_dirs: np.ndarray,
 ) -> SeamlessSystem:
-    """The wedge map of the cut mesh; ``iso_edges`` (with their one or two ``iso_faces``) must
-    lie on integer iso-lines: boundary edges and the creases the field follows."""
+    """The wedge map of the cut mesh; ``iso_edges`` (with their one or two ``iso_faces``, and
+    their directions ``iso_dirs`` in the first face's basis) must lie on integer iso-lines:
+    boundary edges and the creases the field follows."""
     n = len(V)
     edges = topo["edges"]
     report: dict = {}
@@ -237,7 +239,7 @@ def build_system(
         wedge_terms.setdefault(w, []).append((c, mat))
     excluded = singular.copy()
     excluded[pins] = True
-    iso = iso_constraints(V, F, jac, W, wedge_k, wedge_terms, iso_edges, iso_faces, excluded, edges)
+    iso = iso_constraints(F, jac, W, wedge_k, wedge_terms, iso_edges, iso_faces, iso_dirs, excluded, edges)
     n_beta = iso.num_beta
     report["iso_lines"] = n_beta
     report["pinned_vertices"] = len(pins)
