@@ -16,6 +16,7 @@ import scipy.sparse.linalg as spla
 from core.features import edge_directions, sharp_edges
 from core.field import FrameField
 from core.mesh import FaceFrames, MeshError, TriMesh, edge_topology
+from core.quadrangulate.singularities import field_singularities
 
 #: weight of following principal directions relative to smoothness, where anisotropy is high
 CURVATURE_WEIGHT = 1.0
@@ -23,8 +24,15 @@ CURVATURE_WEIGHT = 1.0
 BOUNDARY_WEIGHT = 100.0
 #: a face follows its boundary/crease tangents only where they agree: |mean of exp(4iθ)| above this
 TANGENT_COHERENCE = 0.9
+#: anisotropy |k1 - k2| times the mean edge length (radians of turning per edge) that counts as fully
+#: confident at least; without this floor a nearly umbilic surface (a noisy sphere) would trust its noise
+MIN_ANISOTROPY = 0.1
 #: tiny pull towards each face's x axis so the problem is never singular (flat regions)
 REGULARIZER = 1e-6
+#: re-solves that free the curvature data around singularities of index ±1 or more
+MAX_SPLIT_ROUNDS = 4
+#: radius (in target edge lengths) of the first freed region; it doubles with each round
+SPLIT_RADIUS = 3.0
 
 
 def default_edge_length(mesh: TriMesh) -> float:
@@ -40,7 +48,11 @@ def _angles_in_frames(frames: FaceFrames, directions: np.ndarray) -> np.ndarray:
 
 
 def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np.ndarray]:
-    """Per face: unit 4th-power target from principal directions, and its confidence in [0, 1]."""
+    """Per face: unit 4th-power target from principal directions, and its confidence in [0, 1].
+
+    The confidence grows with the anisotropy |k1 - k2|, relative to the mesh's own 75th
+    percentile but never to less than :data:`MIN_ANISOTROPY` per mean edge length.
+    """
     try:
         pd1, _, pv1, pv2, _ = igl.principal_curvature(mesh.vertices, mesh.faces)
     except Exception as exc:  # libigl fails on some tiny or degenerate inputs
@@ -53,7 +65,7 @@ def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np
         theta = _angles_in_frames(frames, pd1[vid])
         z += aniso[vid] * np.exp(4j * theta)
     magnitude = np.abs(z) / 3.0
-    scale = np.percentile(magnitude, 75) if np.any(magnitude > 0) else 1.0
+    scale = max(np.percentile(magnitude, 75), MIN_ANISOTROPY / default_edge_length(mesh))
     confidence = np.clip(magnitude / max(scale, 1e-300), 0.0, 1.0) ** 2
     target = np.where(np.abs(z) > 0, z / np.maximum(np.abs(z), 1e-300), 1.0)
     return target, confidence
@@ -119,8 +131,20 @@ def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tup
     return faces, edge_directions(mesh.vertices, topo, frames, np.concatenate([boundary, creases, creases]), faces)
 
 
+def _fixed_size_field(frames: FaceFrames, theta: np.ndarray, h: float) -> FrameField:
+    u = h * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    v = h * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
+    return FrameField(frames, u, v)
+
+
 def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameField:
-    """Cross field aligned with principal curvature directions, uniformly sized by ``edge_length``."""
+    """Cross field aligned with principal curvature directions, uniformly sized by ``edge_length``.
+
+    Principal directions of a surface of revolution circle its poles (the caps of a capsule),
+    an index +1 singularity that no quad mesh can have. Where the field has such singularities
+    (index ±1 or more), the curvature data around them is dropped and the field re-solved:
+    smoothness alone splits a +1 into four +1/4 (valence-3) singularities.
+    """
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
     h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
@@ -131,7 +155,16 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     b_target, b_mask = tangent_targets(frames, *constrained_directions(mesh, frames, topo))
     target = np.where(b_mask, b_target, target)
     weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)
-    theta = smooth_cross_field(mesh, frames, topo, target, weight)
-    u = h * np.stack([np.cos(theta), np.sin(theta)], axis=1)
-    v = h * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
-    return FrameField(frames, u, v)
+    centroids = mesh.vertices[mesh.faces].mean(axis=1)
+    radius = SPLIT_RADIUS * default_edge_length(mesh)
+    for _ in range(MAX_SPLIT_ROUNDS + 1):
+        field = _fixed_size_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), h)
+        poles = [s["position"] for s in field_singularities(mesh, field) if abs(s["index"]) >= 1]
+        if not poles:
+            break
+        near = np.zeros(len(frames), dtype=bool)
+        for p in poles:
+            near |= np.linalg.norm(centroids - np.asarray(p), axis=1) < radius
+        weight = np.where(near & ~b_mask, 0.0, weight)
+        radius *= 2.0
+    return field

@@ -2,10 +2,11 @@
 import numpy as np
 import pytest
 
-from core.curvature import curvature_field
+from core.curvature import curvature_field, default_edge_length, principal_targets
 from core.field import line_angle_deg
 from core.mesh import MeshError, validate
-from meshes import grid, torus
+from core.quadrangulate.singularities import field_singularities
+from meshes import grid, sphere, torus
 
 
 def test_torus_field_follows_principal_directions_within_5_degrees():
@@ -22,8 +23,6 @@ def test_torus_field_follows_principal_directions_within_5_degrees():
 
 def test_open_grid_field_follows_the_boundary():
     V, F = grid(12, 9, quads=False)
-    rng = np.random.default_rng(0)
-    V = V + np.concatenate([rng.normal(scale=0.1, size=(len(V), 2)), np.zeros((len(V), 1))], 1) * 0
     ff = curvature_field(validate(V, F))
     err = line_angle_deg(ff.u, np.array([[1.0, 0, 0]]))
     assert np.minimum(err, 90 - err).max() < 1.0
@@ -32,3 +31,27 @@ def test_open_grid_field_follows_the_boundary():
 def test_bad_edge_length_is_refused():
     with pytest.raises(MeshError):
         curvature_field(validate(*torus(12, 6)), edge_length=-1.0)
+
+
+def test_capsule_poles_are_split_into_valence_3_singularities():
+    """Principal directions circle a capsule's poles (index +1, valence 0): the field must split them."""
+    import trimesh
+
+    capsule = trimesh.creation.capsule(height=2.0, radius=0.5, count=[48, 48])
+    mesh = validate(np.asarray(capsule.vertices), np.asarray(capsule.faces))
+    indices = [s["index"] for s in field_singularities(mesh, curvature_field(mesh))]
+    assert max(abs(k) for k in indices) == 0.25
+    assert sum(indices) == pytest.approx(2.0)  # Poincaré–Hopf on a sphere
+
+
+def test_noise_on_an_umbilic_surface_is_not_trusted():
+    """A noisy sphere's principal directions are noise: almost no face follows them; a torus's are real."""
+    V, F = sphere(4)
+    normals = V / np.linalg.norm(V, axis=1, keepdims=True)
+    h = default_edge_length(validate(V, F))
+    noisy = validate(V + 0.15 * h * np.random.default_rng(0).standard_normal((len(V), 1)) * normals, F)
+    _, noisy_confidence = principal_targets(noisy, noisy.frames())
+    donut = validate(*torus(64, 32))
+    _, torus_confidence = principal_targets(donut, donut.frames())
+    assert noisy_confidence.mean() < 0.05
+    assert np.median(torus_confidence) > 0.3

@@ -196,12 +196,8 @@ CASES = {
 }
 
 #: cases measured to miss a requirement today, with the cause; strict, so a fix shows up as XPASS.
-#: All are the one-sided Hausdorff bound (1% of the bbox diagonal): at the curvature field's default
-#: size (quads twice the input's mean edge) flat quads chord fingers and curved patches, and the
-#: remeshed cube has no crease left to follow (the remesh bevels its edges), so quads cut across the bevel.
 KNOWN_FAILURES = {
-    "cube-remeshed/curvature": "Hausdorff 1.7% (the remesh chamfers the cube's edges: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
-    "noisy-sphere/curvature": "Hausdorff 1.0% (noise spikes reach ~0.95% of the diagonal; quads at the input edge length cannot follow single-vertex spikes)",
+    "cube-remeshed/curvature": "Hausdorff 1.1% (the remesh chamfers the cube's edges in a zigzag band: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
 }
 
 
