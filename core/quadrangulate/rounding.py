@@ -17,8 +17,9 @@ BATCH_FRACTION = 0.125
 #: above this many integer unknowns the dense Schur complement is too big (memory n², n solves):
 #: they are then rounded all at once from the continuous solution of the full system
 MAX_SCHUR_UNKNOWNS = 1200
-#: doubles held at once by the right-hand-side block when forming the Schur complement (memory bound)
-BLOCK_ENTRIES = 16_000_000
+#: right-hand sides per solve when forming the Schur complement: narrow blocks stay in cache
+#: (measured on the 80k-face body: 16–25 columns 1.9–2.0 s of solves, 200 columns 3.0–3.5 s)
+BLOCK_COLUMNS = 24
 
 
 class Factor:
@@ -97,10 +98,9 @@ def solve_rounded(
     report["rounding"] = "greedy"
     Kww = K[n_y:, n_y:].toarray()
     schur = Kww.copy()
-    block_cols = int(np.clip(BLOCK_ENTRIES // max(n_y, 1), 16, 512))
-    for start in range(0, n_w, block_cols):
-        block = Kyw[:, start : start + block_cols].toarray(order="C")
-        schur[:, start : start + block_cols] -= Kyw.T @ factor.solve(block)
+    for start in range(0, n_w, BLOCK_COLUMNS):
+        block = Kyw[:, start : start + BLOCK_COLUMNS].toarray(order="C")
+        schur[:, start : start + BLOCK_COLUMNS] -= Kyw.T @ factor.solve(block)
         check_time()
     schur = 0.5 * (schur + schur.T)
     g = bw - Kyw.T @ y0
