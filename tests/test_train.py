@@ -92,6 +92,12 @@ def test_ablation_and_init(dataset, tmp_path):
                        init=str(a / "last.pt"), progress=False))
     after = torch.load(b / "last.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(after[k], v) for k, v in ckpt["state_dict"].items())
+    c = tmp_path / "c"
+    train(TrainOptions(data=str(dataset), out=str(c), epochs=1, epoch_steps=1, lr=0.0, faces_per_step=100, no_global=True,
+                       init=str(a / "last.pt"), head_widths=(300, 150), progress=False))
+    wide = torch.load(c / "last.pt", weights_only=True)
+    assert wide["config"]["head_widths"] == [300, 150]
+    assert torch.equal(wide["state_dict"]["head.0.weight"][:256], ckpt["state_dict"]["head.0.weight"])
 
 
 def test_targets_are_normalised_local_gt(dataset):

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from core.field import matched_errors, summarize_errors
 from core.network import FrameFieldNet, named_config, num_parameters
+from training.grow import load_grown
 from training.losses import FrameLoss
 from training.samples import SampleCache, augment, manifest_hash, split_files
 
@@ -51,6 +52,8 @@ class TrainOptions:
     no_local: bool = False
     spiral_reference: tuple[float, float, float] | None = None
     local_frame: bool = False
+    #: hidden widths of the MLP head (default: the config's); with ``init`` a narrower head is grown
+    head_widths: tuple[int, ...] | None = None
     #: more dataset directories whose train splits are added to ``data``'s
     extra_data: tuple[str, ...] = ()
     init: str | None = None
@@ -135,11 +138,13 @@ def train(options: TrainOptions) -> dict:
         overrides["local_frame"] = True
     if options.spiral_reference is not None:
         overrides["spiral_reference"] = tuple(float(c) for c in options.spiral_reference)
+    if options.head_widths:
+        overrides["head_widths"] = tuple(int(w) for w in options.head_widths)
     config = named_config(options.config, **overrides)
     model = FrameFieldNet(config)
     if options.init:
         ckpt = torch.load(options.init, map_location="cpu", weights_only=True)
-        model.load_state_dict(ckpt["state_dict"])
+        load_grown(model, ckpt["state_dict"])
     model.to(device)
     net = model
     if world > 1:

@@ -30,6 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="start vertex spirals at the neighbour most along this direction (default: the config's)")
     p.add_argument("--local-frame", action="store_true", help="triangle spirals also in the face frame + direct local output")
     p.add_argument("--init", default=None, help="start from this checkpoint's weights")
+    p.add_argument("--head-widths", type=int, nargs="+", default=None, metavar="W",
+                   help="hidden widths of the MLP head; wider than --init's head grows it (same output at the start)")
     p.add_argument("--max-train", type=int, default=None, help="use at most this many training meshes")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
     p.add_argument("--epoch-steps", type=int, default=None, help="steps per epoch (default: one pass over the training meshes)")
@@ -55,7 +57,7 @@ def _cmd_train(args) -> int:
     options = TrainOptions(
         data=args.data, val_data=args.val_data, extra_data=tuple(args.extra_data), out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
         size_weight=args.size_weight, lr=args.lr, lr_decay=args.lr_decay, faces_per_step=args.faces_per_step,
-        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, local_frame=args.local_frame, init=args.init,
+        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, local_frame=args.local_frame, init=args.init, head_widths=args.head_widths,
         max_train=args.max_train, max_steps=args.max_steps, epoch_steps=args.epoch_steps, threads=args.threads, seed=args.seed,
         progress=not args.no_progress,
     )
