@@ -202,6 +202,28 @@ def test_errors_are_mesh_errors(torus_case):
     assert err.value.code == "no_quads"
 
 
+def test_tiny_meshes_give_a_quad_or_a_clear_error():
+    square = validate(np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+    result = quadrangulate(square, curvature_field(square))
+    assert len(result.quads) == 1 and sorted(result.quads[0].tolist()) == [0, 1, 2, 3]
+    triangle = validate(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
+    with pytest.raises(MeshError) as err:  # one face: no dual tree (was a TypeError)
+        quadrangulate(triangle, curvature_field(triangle))
+    assert err.value.code == "no_quads"
+
+
+def test_a_map_collapsed_onto_a_line_is_refused_not_traced():
+    """A 16-sided needle with one band of 5:0.004 triangles: the map collapses into a thin strip
+    millions of grid units long, which the extractor would trace for ever."""
+    import trimesh
+
+    needle = trimesh.creation.cylinder(radius=0.01, height=5.0, sections=16)
+    mesh = validate(np.asarray(needle.vertices), np.asarray(needle.faces))
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, curvature_field(mesh), target_faces=500)
+    assert err.value.code == "parametrization_failed" and "collapsed" in err.value.detail
+
+
 def test_cli_writes_quads(tmp_path, torus_case):
     mesh, ff = torus_case
     write_obj(tmp_path / "t.obj", mesh.vertices, mesh.faces)

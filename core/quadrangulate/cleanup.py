@@ -17,14 +17,19 @@ from core.quadrangulate.holes import fill_holes
 
 #: a parametrization is refused when its integer grid holds more than this many times the quads the field asks for
 MAX_GRID_GROWTH = 4.0
+#: ... or when its triangles' edges together cross more than this many iso-lines per triangle and quad
+#: (a healthy map crosses a few; a map collapsed onto a line can be thin yet millions of units long)
+MAX_CROSSINGS_PER_ELEMENT = 64.0
 
 
 def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndarray) -> dict:
-    """Refuse an integer-grid map that has blown up, before extraction spends minutes on it.
+    """Refuse an integer-grid map that has blown up or collapsed, before extraction spends minutes on it.
 
     A grid far larger than the field's sizes (folds piled on folds) means the seamless solve
     failed; the MeshError says so and names the likely cause (cones a quad mesh cannot have,
     index ±1 or more, e.g. the poles of a surface of revolution's principal-direction field).
+    A map squeezed onto a line has little area but enormous length, and tracing its iso-lines
+    would not end; it is refused by the total length of its triangle edges in grid units.
     Returns the measured numbers for the report otherwise.
     """
     from core.quadrangulate.energy import signed_uv_areas
@@ -32,18 +37,26 @@ def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndar
     area = signed_uv_areas(uv)
     flipped = float((area <= 0).mean()) if len(area) else 0.0
     grid_quads = 0.5 * float(np.abs(area).sum())
-    if grid_quads > MAX_GRID_GROWTH * expected_quads + 16:
-        big = np.abs(index4) >= 4
-        cause = (
-            f" The field has {int(big.sum())} singularities of index ±1 or more (valence 0 or ≥ 8), which a quad mesh "
-            "cannot have; use a smoother field or another method." if big.any() else " Try a smoother field or another method."
+    crossings = float(np.abs(uv - np.roll(uv, -1, axis=1)).sum())  # iso-lines crossed by all edges (twice)
+    big = np.abs(index4) >= 4
+    cause = (
+        f" The field has {int(big.sum())} singularities of index ±1 or more (valence 0 or ≥ 8), which a quad mesh "
+        "cannot have; use a smoother field or another method." if big.any() else ""
+    )
+    if crossings > MAX_CROSSINGS_PER_ELEMENT * (len(uv) + expected_quads) + 1024:
+        raise MeshError(
+            "parametrization_failed",
+            f"The seamless parametrization collapsed ({100 * flipped:.0f}% of triangles flipped): its triangles are "
+            f"about {crossings / 2:.3g} grid units long in all, for {len(uv)} triangles and {expected_quads:.3g} "
+            f"expected quads.{cause or ' The field cannot be followed on this mesh; try a smaller scale, a finer mesh or another method.'}",
         )
+    if grid_quads > MAX_GRID_GROWTH * expected_quads + 16:
         raise MeshError(
             "parametrization_failed",
             f"The seamless parametrization folded ({100 * flipped:.0f}% of triangles flipped) and its grid holds about "
-            f"{grid_quads:.3g} quads where the field asks for {expected_quads:.3g}.{cause}",
+            f"{grid_quads:.3g} quads where the field asks for {expected_quads:.3g}.{cause or ' Try a smoother field or another method.'}",
         )
-    return {"flipped_fraction": flipped, "grid_quads": grid_quads}
+    return {"flipped_fraction": flipped, "grid_quads": grid_quads, "grid_crossings": crossings / 2}
 
 
 def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:

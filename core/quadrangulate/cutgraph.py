@@ -44,7 +44,8 @@ def dual_tree(num_faces: int, m: EdgeMatching) -> tuple[np.ndarray, np.ndarray, 
     order = np.concatenate(orders).astype(np.int64)
     child = np.nonzero(parents >= 0)[0]
     parent_edge = np.full(num_faces, -1, dtype=np.int64)
-    parent_edge[child] = np.asarray(adj[parents[child], child]).ravel().astype(np.int64) - 1
+    if len(child):  # (a one-face mesh has no tree edges; empty fancy indexing would give a matrix)
+        parent_edge[child] = np.asarray(adj[parents[child], child]).ravel().astype(np.int64) - 1
     return order, parents, parent_edge, ncomp
 
 

@@ -20,6 +20,8 @@ from core.quadrangulate.cutgraph import build_cut
 from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
 from core.quadrangulate.seamless import build_system
 
+#: fewer expected quads than this: the field's quads are larger than the mesh, refused before solving
+MIN_EXPECTED_QUADS = 0.25
 #: a crease gets an iso-line when the field is this close to its direction on both sides
 CREASE_ALIGN_DEG = 15.0
 #: re-solves with flipped triangles stiffened, and the stiffening factor per round
@@ -96,6 +98,12 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     s = jacobian.global_scale(A, frames.area, target_faces, scale)
     report["scale"] = s
     report["expected_quads"] = jacobian.expected_quads(A, frames.area) / s**2
+    if not report["expected_quads"] >= MIN_EXPECTED_QUADS:
+        raise MeshError(
+            "no_quads",
+            f"The field asks for about {report['expected_quads']:.2g} quads on this mesh: its target edge length is "
+            "larger than the mesh. Use a smaller scale or more target faces.",
+        )
     clock.stop()
 
     clock.start("matching")
