@@ -35,12 +35,21 @@ def decimate(
 def isotropic_remesh(
     vertices: np.ndarray, faces: np.ndarray, target_faces: int, iterations: int = 5
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Remesh to roughly ``target_faces`` near-equilateral triangles, boundaries kept."""
+    """Remesh to roughly ``target_faces`` near-equilateral triangles, boundaries kept.
+
+    A coarse input (a low-poly box, a two-triangle plane, long thin triangles) has its long
+    edges bisected first: the remesher only moves interior vertices and flips or collapses
+    local edges, so on a mesh whose vertices all lie on its boundary it would do nothing.
+    """
     import gpytoolbox
+    import trimesh
 
     v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
     if len(f) > 3 * target_faces:
         v, f = decimate(v, f, 2 * target_faces)
     h = edge_length_for_faces(v, f, target_faces)
+    if len(f) < target_faces // 4:
+        v, f = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * h, max_iter=12)
+        v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
     u, g = gpytoolbox.remesh_botsch(v, f.astype(np.int32), iterations, h, True)
     return np.asarray(u, np.float64), np.asarray(g, np.int64)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint, predict, transfer
+from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint, predict, resample_for_network, transfer
 from core.mesh import MeshError, TriMesh, face_frames, validate
 from core.network import FrameFieldNet, named_config
 from meshes import grid, sphere, torus
@@ -127,3 +127,14 @@ def test_cli_reports_a_missing_checkpoint_in_one_line(tmp_path, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "checkpoint_not_found" in err and "\n" not in err
+
+
+def test_a_two_triangle_plane_is_resampled_to_the_network_resolution():
+    """All four vertices lie on the boundary, where the remesher moves nothing: long edges are
+    bisected first, so the network sees a plane of thousands of triangles, not two."""
+    square = validate(np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+    V, F = resample_for_network(square, 8000)
+    assert 4000 <= len(F) <= 16000
+    assert np.allclose(V[:, 2], 0.0) and V[:, :2].min() >= -1e-9 and V[:, :2].max() <= 1 + 1e-9
+    edges = np.linalg.norm(V[F] - V[np.roll(F, -1, axis=1)], axis=2)
+    assert edges.max() < 4 * edges.mean()
