@@ -33,6 +33,8 @@ def _register_core(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, help="output field JSON")
     p.add_argument("--method", choices=["curvature", "learned"], default="learned")
     p.add_argument("--checkpoint", default=None, help="network checkpoint (default models/default.pt)")
+    p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="the mesh's up direction for --method learned (default y; a z-up scan: 0 0 1)")
     p.add_argument("--edge-length", type=float, default=None, help="target edge length for the curvature method")
     p.set_defaults(func=_cmd_field)
 
@@ -48,7 +50,7 @@ def _register_core(sub: argparse._SubParsersAction) -> None:
     register_quad(sub)
 
 
-def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length: float | None = None):
+def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length: float | None = None, up=None):
     """Frame field of a loaded mesh by the named method, with its singular vertices (shared by CLI
     and service)."""
     if method == "curvature":
@@ -58,7 +60,7 @@ def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length:
     elif method == "learned":
         from core.infer import learned_field
 
-        ff = learned_field(mesh, checkpoint=checkpoint)
+        ff = learned_field(mesh, checkpoint=checkpoint, up=up)
     else:
         raise CliError(f"unknown field method '{method}'")
     from core.quadrangulate.singularities import field_singularities
@@ -85,7 +87,7 @@ def _cmd_field(args) -> int:
     from core.mesh import load
 
     mesh = load(args.input)
-    save_json(compute_field(mesh, args.method, args.checkpoint, args.edge_length), args.output)
+    save_json(compute_field(mesh, args.method, args.checkpoint, args.edge_length, up=args.up), args.output)
     return 0
 
 

@@ -91,11 +91,31 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
     return FrameField.from_world(frames, u[idx], v[idx])
 
 
-def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None) -> FrameField:
-    """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt)."""
+def rotation_to_y(up) -> np.ndarray:
+    """The rotation (3×3) that takes direction ``up`` to +y by the shortest turn."""
+    a = np.asarray(up, np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
+        raise MeshError("invalid_parameter", f"'up' must be a non-zero direction of three numbers, not {up!r}.")
+    a = a / np.linalg.norm(a)
+    y = np.array([0.0, 1.0, 0.0])
+    axis, c = np.cross(a, y), float(a @ y)
+    if np.linalg.norm(axis) < 1e-12:  # already up, or upside down: half a turn about x
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None, up=None) -> FrameField:
+    """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
+
+    The network was trained on y-up bodies; ``up`` names the mesh's up direction when it is
+    another one (a z-up scan: ``(0, 0, 1)``), and the mesh is turned to y-up for inference.
+    """
     model, _ = load_checkpoint(checkpoint)
     V, F = resample_for_network(mesh, model.config.target_faces)
-    u, v = predict(model, V, F)
+    R = np.eye(3) if up is None else rotation_to_y(up)
+    u, v = predict(model, V @ R.T, F)
+    u, v = u @ R, v @ R  # back to the mesh's own axes
     if V is mesh.vertices and F is mesh.faces:
         return FrameField.from_world(mesh.frames(), u, v)
     return transfer(V, F, u, v, mesh)

@@ -14,6 +14,7 @@ from service.pipeline import JobInput
 
 Method = Literal["learned", "curvature"]
 OutputFormat = Literal["obj", "glb"]
+UP_DESCRIPTION = "the mesh's up direction for method=learned as 'X,Y,Z' (default y-up; a z-up scan: 0,0,1)"
 
 
 class Upload:
@@ -36,15 +37,33 @@ class QuadOptions:
         method: Method | None = Query(None, description="field method when no field is uploaded (default: the server's)"),
         target_faces: int | None = Query(None, ge=1, le=100_000_000, description="approximate number of quads wanted"),
         scale: float | None = Query(None, gt=0, description="global edge-length factor applied to the field's sizes"),
+        up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
     ):
-        self.method, self.target_faces, self.scale = method, target_faces, scale
+        self.method, self.target_faces, self.scale, self.up = method, target_faces, scale, up
 
 
 class FieldOptions:
     """FastAPI dependency: the query parameter of the field endpoint."""
 
-    def __init__(self, method: Method | None = Query(None, description="field method (default: the server's)")):
-        self.method, self.target_faces, self.scale = method, None, None
+    def __init__(
+        self,
+        method: Method | None = Query(None, description="field method (default: the server's)"),
+        up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
+    ):
+        self.method, self.target_faces, self.scale, self.up = method, None, None, up
+
+
+def parse_up(text: str | None) -> list[float] | None:
+    """'X,Y,Z' -> a non-zero direction, or a 422 naming the problem."""
+    if text is None:
+        return None
+    try:
+        up = [float(c) for c in text.split(",")]
+    except ValueError:
+        up = []
+    if len(up) != 3 or not all(math.isfinite(c) for c in up) or not any(up):
+        raise ApiError(422, "invalid_request", f"up must be three numbers 'X,Y,Z' of a non-zero direction, not '{text}'.")
+    return up
 
 
 def read_limited(upload: UploadFile, limit: int, what: str) -> bytes:
@@ -91,7 +110,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
     inp = JobInput(
         mesh=data, format=fmt, method=method, target_faces=target_faces, scale=scale, field=field_obj,
         max_faces=settings.max_faces, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
-        time_limit=0.9 * limit, quadrangulate=quadrangulate,
+        time_limit=0.9 * limit, quadrangulate=quadrangulate, up=parse_up(options.up),
     )
     return inp, mesh
 
@@ -100,7 +119,7 @@ def params_of(inp: JobInput, upload: Upload, mesh: TriMesh) -> dict:
     """What a job was asked to do, for its status document."""
     return {
         "filename": upload.file.filename, "format": inp.format, "method": inp.method if inp.field is None else "upload",
-        "target_faces": inp.target_faces, "scale": inp.scale, "input_faces": mesh.num_faces,
+        "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "input_faces": mesh.num_faces,
         "input_vertices": int(len(mesh.vertices)), "field_uploaded": inp.field is not None,
     }
 

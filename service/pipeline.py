@@ -38,6 +38,8 @@ class JobInput:
     checkpoint: str | None = None
     time_limit: float | None = None
     quadrangulate: bool = True
+    #: the mesh's up direction for the learned method (None: y-up)
+    up: list[float] | None = None
     mesh_path: str | None = None  # where the upload waits on disk while queued (then ``mesh`` is empty)
 
     def spooled(self, path: Path) -> "JobInput":
@@ -132,7 +134,7 @@ def compute_frame_field(mesh, inp: JobInput):
             raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
     from core.cli import compute_field
 
-    return compute_field(mesh, inp.method, checkpoint=inp.checkpoint)
+    return compute_field(mesh, inp.method, checkpoint=inp.checkpoint, up=inp.up)
 
 
 def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> PipelineResult:

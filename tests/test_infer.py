@@ -138,3 +138,21 @@ def test_a_two_triangle_plane_is_resampled_to_the_network_resolution():
     assert np.allclose(V[:, 2], 0.0) and V[:, :2].min() >= -1e-9 and V[:, :2].max() <= 1 + 1e-9
     edges = np.linalg.norm(V[F] - V[np.roll(F, -1, axis=1)], axis=2)
     assert edges.max() < 4 * edges.mean()
+
+
+def test_up_turns_a_z_up_mesh_to_the_networks_y_up():
+    """A z-up copy of a mesh with up=(0, 0, 1) gets the y-up mesh's field, turned with it."""
+    from core.infer import rotation_to_y
+
+    V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
+    to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z
+    assert np.allclose(to_z @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
+    upright = learned_field(validate(V, F))
+    z_up = learned_field(validate(V @ to_z.T, F), up=(0, 0, 1))
+    assert np.allclose(z_up.u, upright.u @ to_z.T, atol=1e-6) and np.allclose(z_up.v, upright.v @ to_z.T, atol=1e-6)
+    for up in ([0, 1, 0], [0, -2, 0], [1, 1, 1]):
+        R = rotation_to_y(up)
+        assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+        assert np.allclose(R @ (np.asarray(up) / np.linalg.norm(up)), [0, 1, 0])
+    with pytest.raises(MeshError):
+        rotation_to_y([0, 0, 0])

@@ -33,6 +33,22 @@ def test_shipped_checkpoint_serves_learned_fields(tmp_path):
         assert model["loaded"] and len(model["metadata"]["sha256"]) == 64
         r = c.post("/v1/fields?method=learned", files={"file": ("m.obj", small_torus())})
         assert r.status_code == 200 and r.json()["num_faces"] == 256
+        # a z-up copy, told so, gets the y-up field turned with it; a bad 'up' is a 422
+        import numpy as np
+        from meshes import torus
+        from service_inputs import obj_bytes
+
+        V, F = torus(16, 8, quads=False)
+        z_up = c.post("/v1/fields?method=learned&up=0,0,1", files={"file": ("m.obj", obj_bytes(V[:, [0, 2, 1]] * [1, -1, 1], F))})
+        assert z_up.status_code == 200
+        from core.field import matched_errors
+
+        turn = lambda key, body: np.asarray(body[key])[:, [0, 2, 1]] * [1, -1, 1]  # noqa: E731
+        ang = matched_errors(np.asarray(z_up.json()["u"]), np.asarray(z_up.json()["v"]), turn("u", r.json()), turn("v", r.json()))["angle_deg"]
+        # (the 256 faces are remeshed to the network's 8000, and a turned input remeshes a little differently)
+        assert np.median(ang) < 1.0
+        bad = c.post("/v1/fields?method=learned&up=0,0", files={"file": ("m.obj", small_torus())})
+        assert bad.status_code == 422 and "up must be three numbers" in bad.json()["detail"]
         job = c.post("/v1/jobs", files={"file": ("m.obj", small_torus())}).json()  # default method: learned
         done = wait_for_job(c.get, job["id"])
         assert done["status"] == "succeeded", done["error"]
