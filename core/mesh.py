@@ -375,3 +375,10 @@ def edge_topology(faces: np.ndarray) -> dict:
     edge_faces[edge_id[forward], 0] = face_of[forward]
     edge_faces[edge_id[~forward], 1] = face_of[~forward]
     return {"edges": edges, "edge_faces": edge_faces, "face_edges": edge_id.reshape(m, 3)}
+
+
+def boundary_vertex_mask(topo: dict, num_vertices: int) -> np.ndarray:
+    """(n,) bool: vertices on a boundary edge, from :func:`edge_topology`'s result."""
+    mask = np.zeros(num_vertices, dtype=bool)
+    mask[topo["edges"][(topo["edge_faces"] < 0).any(axis=1)].ravel()] = True
+    return mask

@@ -14,7 +14,7 @@ import numpy as np
 
 from core.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
 from core.field import FrameField
-from core.mesh import MeshError, TriMesh, edge_topology
+from core.mesh import MeshError, TriMesh, boundary_vertex_mask, edge_topology
 from core.quadrangulate import energy, jacobian, matching
 from core.quadrangulate.cutgraph import build_cut
 from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
@@ -84,8 +84,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     report.update(counts)
     ef = topo["edge_faces"]
     bnd_edges = np.nonzero((ef < 0).any(axis=1))[0]
-    boundary_vertex = np.zeros(len(V), dtype=bool)
-    boundary_vertex[topo["edges"][bnd_edges].ravel()] = True
+    boundary_vertex = boundary_vertex_mask(topo, len(V))
     creases = aligned_creases(V, topo, frames, A)
     report["aligned_crease_edges"] = int(len(creases))
     iso_edges = np.concatenate([bnd_edges, creases])

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.field import FrameField
-from core.mesh import TriMesh, edge_topology
+from core.mesh import TriMesh, boundary_vertex_mask, edge_topology
 from core.quadrangulate import jacobian, matching
 
 
@@ -27,8 +27,7 @@ def field_singularities(mesh: TriMesh, ff: FrameField) -> list[dict]:
     topo = edge_topology(mesh.faces)
     A, _ = jacobian.frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
     m = matching.compute_matchings(mesh.vertices, frames, topo, A)
-    boundary_vertex = np.zeros(len(mesh.vertices), dtype=bool)
-    boundary_vertex[topo["edges"][(topo["edge_faces"] < 0).any(axis=1)].ravel()] = True
+    boundary_vertex = boundary_vertex_mask(topo, len(mesh.vertices))
     index4, _ = matching.vertex_indices(mesh.vertices, mesh.faces, topo, A, m, boundary_vertex)
     singular = np.nonzero(index4)[0]
     return singularity_records(mesh.vertices, singular, index4[singular])
