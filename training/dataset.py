@@ -345,7 +345,7 @@ def manifest(specs: list[SampleSpec], faces: int, seed: int, done: set[str], mod
         "version": VERSION,
         "faces": faces,
         "seed": seed,
-        "poses": "wide" if specs and specs[0].wide_poses else "standard",
+        "poses": poses_label(bool(specs) and specs[0].wide_poses),
         "units": "decimetre",
         "split_rule": SPLIT_RULE,
         "splits": splits,
@@ -373,6 +373,11 @@ def stale_samples(model: MakeHuman, out: Path, specs: list[SampleSpec]) -> set[s
     return stale
 
 
+def poses_label(wide_poses: bool) -> str:
+    """The manifest's ``poses`` value: which pose range a dataset was built with."""
+    return "wide" if wide_poses else "standard"
+
+
 def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: int, n_test: int, faces: int,
                   workers: int = 1, seed: int = 0, progress: bool = True, wide_poses: bool = False) -> dict:
     """Build (or finish) a dataset; returns {"built", "skipped", "failed": [...], "seconds", "manifest"}."""
@@ -382,7 +387,7 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
     mpath = out / "manifest.json"
     if mpath.is_file():
         old = json.loads(mpath.read_text())
-        poses = "wide" if wide_poses else "standard"
+        poses = poses_label(wide_poses)
         if old.get("faces") != faces or old.get("seed") != seed or old.get("poses", "standard") != poses:
             raise MeshError("dataset_mismatch", f"{out} holds a dataset with faces={old.get('faces')}, seed={old.get('seed')}, "
                             f"poses={old.get('poses', 'standard')}; use another --out or the same --faces/--seed/--wide-poses.")
