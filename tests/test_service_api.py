@@ -59,6 +59,13 @@ def test_bad_inputs_are_4xx_with_detail(client, endpoint, name, filename, conten
     assert body["error"] == code and isinstance(body["detail"], str) and len(body["detail"]) > 10
 
 
+def test_a_mesh_too_small_for_any_quad_is_a_422_with_the_reason(client):
+    one_triangle = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+    r = post_mesh(client, "/v1/quadmesh", one_triangle)
+    assert r.status_code == 422 and r.json()["error"] == "no_quads" and "Use a smaller scale" in r.json()["detail"]
+    assert post_mesh(client, "/v1/fields", one_triangle).status_code == 200  # its field is fine
+
+
 def test_format_field_overrides_missing_extension(client):
     r = client.post("/v1/fields?method=curvature", files={"file": ("mesh", small_torus())}, data={"format": "obj"})
     assert r.status_code == 200 and r.json()["num_faces"] == 256
