@@ -10,6 +10,14 @@ import numpy as np
 from core.mesh import face_frames
 
 
+#: edges longer than this many target edge lengths are bisected before remeshing
+LONG_EDGE = 8.0
+
+
+def _longest_edge(vertices: np.ndarray, faces: np.ndarray) -> float:
+    return float(np.linalg.norm(vertices[faces] - vertices[np.roll(faces, -1, axis=1)], axis=2).max())
+
+
 def edge_length_for_faces(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> float:
     """Edge length of equilateral triangles that tile the surface in ``target_faces`` faces."""
     area = float(face_frames(vertices, faces).area.sum())
@@ -37,18 +45,20 @@ def isotropic_remesh(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Remesh to roughly ``target_faces`` near-equilateral triangles, boundaries kept.
 
-    A coarse input (a low-poly box, a two-triangle plane, long thin triangles) has its long
-    edges bisected first: the remesher only moves interior vertices and flips or collapses
-    local edges, so on a mesh whose vertices all lie on its boundary it would do nothing.
+    A coarse input with edges over ``LONG_EDGE`` target lengths (a low-poly box, a two-triangle
+    plane, long thin triangles) has its long edges bisected first: the remesher only moves
+    interior vertices and flips or collapses local edges, so on a mesh whose vertices all lie on
+    its boundary it would do nothing.
     """
     import gpytoolbox
     import trimesh
 
     v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
-    if len(f) > 3 * target_faces:
+    decimated = len(f) > 3 * target_faces
+    if decimated:
         v, f = decimate(v, f, 2 * target_faces)
     h = edge_length_for_faces(v, f, target_faces)
-    if len(f) < target_faces // 4:
+    if not decimated and _longest_edge(v, f) > LONG_EDGE * h:
         v, f = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * h, max_iter=12)
         v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
     u, g = gpytoolbox.remesh_botsch(v, f.astype(np.int32), iterations, h, True)
