@@ -174,3 +174,21 @@ def test_evaluate_writes_metrics_for_both_methods(dataset, tmp_path):
         saved["summary"]["learned"]["pct_below_4_35"] / saved["summary"]["curvature"]["pct_below_4_35"])
     assert "| learned |" in result["markdown"] and "| curvature |" in result["markdown"]
     assert (out / "angle_cdf.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_evaluate_with_tilt_turns_mesh_and_gt_together(dataset, tmp_path):
+    """The curvature baseline is geometric, so a tilted copy scores the same; the tilt is exact."""
+    from training.evaluate import evaluate, tilted
+    from core.mesh import TriMesh
+
+    run = tmp_path / "run"
+    train(TrainOptions(data=str(dataset), out=str(run), epochs=1, epoch_steps=1, lr=1e-3, faces_per_step=100, progress=False))
+    upright = evaluate(run / "best.pt", dataset, "test", tmp_path / "a")
+    tilt = evaluate(run / "best.pt", dataset, "test", tmp_path / "b", tilt_deg=30.0)
+    assert tilt["tilt_deg"] == 30.0
+    for key in ("mean_angle_deg", "pct_below_4_35"):
+        assert tilt["summary"]["curvature"][key] == pytest.approx(upright["summary"]["curvature"][key], abs=1e-3)
+    mesh = TriMesh(np.eye(3), np.array([[0, 1, 2]]))
+    turned, gu, _ = tilted(mesh, np.array([[0.0, 1.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]), 30.0, seed=3)
+    assert np.degrees(np.arccos(gu[0, 1])) == pytest.approx(30.0)
+    assert np.allclose(turned.vertices[1], gu[0])  # the mesh turned like the vectors

@@ -33,8 +33,19 @@ def _load(path: Path) -> tuple[TriMesh, np.ndarray, np.ndarray]:
         return mesh, np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64)
 
 
+def tilted(mesh: TriMesh, gu: np.ndarray, gv: np.ndarray, degrees: float, seed: int) -> tuple[TriMesh, np.ndarray, np.ndarray]:
+    """The sample turned ``degrees`` away from y-up about a random horizontal axis (GT turned with it)."""
+    phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    axis = np.array([np.cos(phi), 0.0, np.sin(phi)])
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    a = np.radians(degrees)
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    return TriMesh(mesh.vertices @ R.T, mesh.faces), gu @ R.T, gv @ R.T
+
+
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
-             limit: int | None = None, baseline: bool = True, threads: int = 2) -> dict:
+             limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0) -> dict:
+    """Table-1 metrics; with ``tilt_deg`` every mesh is first turned that far from upright (robustness)."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     _, meta = load_checkpoint(checkpoint)
@@ -47,8 +58,10 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     pooled: dict[str, dict[str, list]] = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in methods}
     seconds = {m: 0.0 for m in methods}
     per_sample = []
-    for path in files:
+    for k, path in enumerate(files):
         mesh, gu, gv = _load(path)
+        if tilt_deg:
+            mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k)
         row = {"sample": path.name, "faces": mesh.num_faces}
         for method in methods:
             t = time.perf_counter()
@@ -68,6 +81,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "data": str(data),
         "data_manifest_sha256": manifest_hash(data),
         "split": split,
+        "tilt_deg": tilt_deg,
         "samples": len(files),
         "faces": int(sum(r["faces"] for r in per_sample)),
         "subjects": sorted({_subject(p) for p in files}),

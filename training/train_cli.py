@@ -48,6 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--limit", type=int, default=None, help="evaluate at most this many samples")
     p.add_argument("--no-baseline", action="store_true", help="skip the curvature baseline")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.add_argument("--tilt", type=float, default=0.0, metavar="DEG",
+                   help="turn every mesh this far from upright first (about a random horizontal axis): robustness to tilt")
     p.set_defaults(func=_cmd_evaluate)
 
 
@@ -70,6 +72,6 @@ def _cmd_evaluate(args) -> int:
     from training.evaluate import evaluate
 
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
-                      baseline=not args.no_baseline, threads=args.threads)
+                      baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt)
     print(result["markdown"])
     return 0
