@@ -31,7 +31,7 @@ MIN_ANISOTROPY = 0.1
 REGULARIZER = 1e-6
 #: re-solves that free the curvature data around singularities of index ±1 or more
 MAX_SPLIT_ROUNDS = 4
-#: radius (in target edge lengths) of the first freed region; it doubles with each round
+#: radius (in mean input edge lengths) of the first freed region; it doubles with each round
 SPLIT_RADIUS = 3.0
 
 
