@@ -35,6 +35,8 @@ def _register_core(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", default=None, help="network checkpoint (default models/default.pt)")
     p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="the mesh's up direction for --method learned (default y; a z-up scan: 0 0 1)")
+    p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="the direction the body faces, for --method learned (default z)")
     p.add_argument("--edge-length", type=float, default=None, help="target edge length for the curvature method")
     p.set_defaults(func=_cmd_field)
 
@@ -50,7 +52,7 @@ def _register_core(sub: argparse._SubParsersAction) -> None:
     register_quad(sub)
 
 
-def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length: float | None = None, up=None):
+def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length: float | None = None, up=None, forward=None):
     """Frame field of a loaded mesh by the named method, with its singular vertices (shared by CLI
     and service)."""
     if method == "curvature":
@@ -60,7 +62,7 @@ def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length:
     elif method == "learned":
         from core.infer import learned_field
 
-        ff = learned_field(mesh, checkpoint=checkpoint, up=up)
+        ff = learned_field(mesh, checkpoint=checkpoint, up=up, forward=forward)
     else:
         raise CliError(f"unknown field method '{method}'")
     from core.quadrangulate.singularities import field_singularities
@@ -87,7 +89,7 @@ def _cmd_field(args) -> int:
     from core.mesh import load
 
     mesh = load(args.input)
-    save_json(compute_field(mesh, args.method, args.checkpoint, args.edge_length, up=args.up), args.output)
+    save_json(compute_field(mesh, args.method, args.checkpoint, args.edge_length, up=args.up, forward=args.forward), args.output)
     return 0
 
 

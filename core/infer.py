@@ -105,15 +105,34 @@ def rotation_to_y(up) -> np.ndarray:
     return np.eye(3) + K + K @ K / (1.0 + c)
 
 
-def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None, up=None) -> FrameField:
+def canonical_rotation(up=None, forward=None) -> np.ndarray:
+    """The rotation that turns a mesh with these ``up`` and ``forward`` directions to the network's
+    own: y-up, facing +z (MakeHuman's axes). ``None`` keeps the network's direction."""
+    R = np.eye(3) if up is None else rotation_to_y(up)
+    if forward is None:
+        return R
+    f = np.asarray(forward, np.float64).reshape(-1)
+    if f.shape != (3,) or not np.all(np.isfinite(f)) or np.linalg.norm(f) == 0:
+        raise MeshError("invalid_parameter", f"'forward' must be a non-zero direction of three numbers, not {forward!r}.")
+    f = R @ (f / np.linalg.norm(f))
+    f[1] = 0.0  # its heading in the horizontal plane
+    if np.linalg.norm(f) < 1e-6:
+        raise MeshError("invalid_parameter", f"'forward' {list(forward)} must not be parallel to 'up'.")
+    a = -np.arctan2(f[0], f[2])  # the turn about y that takes the heading to +z
+    yaw = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    return yaw @ R
+
+
+def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
 
-    The network was trained on y-up bodies; ``up`` names the mesh's up direction when it is
-    another one (a z-up scan: ``(0, 0, 1)``), and the mesh is turned to y-up for inference.
+    The network was trained on y-up bodies facing +z; ``up`` and ``forward`` name the mesh's own
+    directions when they differ (a z-up scan: ``up=(0, 0, 1)``; a body facing +x:
+    ``forward=(1, 0, 0)``), and the mesh is turned to the network's axes for inference.
     """
     model, _ = load_checkpoint(checkpoint)
     V, F = resample_for_network(mesh, model.config.target_faces)
-    R = np.eye(3) if up is None else rotation_to_y(up)
+    R = canonical_rotation(up, forward)
     u, v = predict(model, V @ R.T, F)
     u, v = u @ R, v @ R  # back to the mesh's own axes
     if V is mesh.vertices and F is mesh.faces:

@@ -15,6 +15,7 @@ from service.pipeline import JobInput
 Method = Literal["learned", "curvature"]
 OutputFormat = Literal["obj", "glb"]
 UP_DESCRIPTION = "the mesh's up direction for method=learned as 'X,Y,Z' (default y-up; a z-up scan: 0,0,1)"
+FORWARD_DESCRIPTION = "the direction the body faces, for method=learned, as 'X,Y,Z' (default +z)"
 
 
 class Upload:
@@ -38,8 +39,9 @@ class QuadOptions:
         target_faces: int | None = Query(None, ge=1, le=100_000_000, description="approximate number of quads wanted"),
         scale: float | None = Query(None, gt=0, description="global edge-length factor applied to the field's sizes"),
         up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
+        forward: str | None = Query(None, max_length=100, description=FORWARD_DESCRIPTION),
     ):
-        self.method, self.target_faces, self.scale, self.up = method, target_faces, scale, up
+        self.method, self.target_faces, self.scale, self.up, self.forward = method, target_faces, scale, up, forward
 
 
 class FieldOptions:
@@ -49,21 +51,22 @@ class FieldOptions:
         self,
         method: Method | None = Query(None, description="field method (default: the server's)"),
         up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
+        forward: str | None = Query(None, max_length=100, description=FORWARD_DESCRIPTION),
     ):
-        self.method, self.target_faces, self.scale, self.up = method, None, None, up
+        self.method, self.target_faces, self.scale, self.up, self.forward = method, None, None, up, forward
 
 
-def parse_up(text: str | None) -> list[float] | None:
-    """'X,Y,Z' -> a non-zero direction, or a 422 naming the problem."""
+def parse_direction(name: str, text: str | None) -> list[float] | None:
+    """'X,Y,Z' -> a non-zero direction, or a 422 naming the parameter and the problem."""
     if text is None:
         return None
     try:
-        up = [float(c) for c in text.split(",")]
+        d = [float(c) for c in text.split(",")]
     except ValueError:
-        up = []
-    if len(up) != 3 or not all(math.isfinite(c) for c in up) or not any(up):
-        raise ApiError(422, "invalid_request", f"up must be three numbers 'X,Y,Z' of a non-zero direction, not '{text}'.")
-    return up
+        d = []
+    if len(d) != 3 or not all(math.isfinite(c) for c in d) or not any(d):
+        raise ApiError(422, "invalid_request", f"{name} must be three numbers 'X,Y,Z' of a non-zero direction, not '{text}'.")
+    return d
 
 
 def read_limited(upload: UploadFile, limit: int, what: str) -> bytes:
@@ -110,7 +113,8 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
     inp = JobInput(
         mesh=data, format=fmt, method=method, target_faces=target_faces, scale=scale, field=field_obj,
         max_faces=settings.max_faces, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
-        time_limit=0.9 * limit, quadrangulate=quadrangulate, up=parse_up(options.up),
+        time_limit=0.9 * limit, quadrangulate=quadrangulate,
+        up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
     )
     return inp, mesh
 
@@ -119,7 +123,7 @@ def params_of(inp: JobInput, upload: Upload, mesh: TriMesh) -> dict:
     """What a job was asked to do, for its status document."""
     return {
         "filename": upload.file.filename, "format": inp.format, "method": inp.method if inp.field is None else "upload",
-        "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "input_faces": mesh.num_faces,
+        "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "forward": inp.forward, "input_faces": mesh.num_faces,
         "input_vertices": int(len(mesh.vertices)), "field_uploaded": inp.field is not None,
     }
 

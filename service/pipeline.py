@@ -38,8 +38,9 @@ class JobInput:
     checkpoint: str | None = None
     time_limit: float | None = None
     quadrangulate: bool = True
-    #: the mesh's up direction for the learned method (None: y-up)
+    #: the mesh's up and facing directions for the learned method (None: y-up, facing +z)
     up: list[float] | None = None
+    forward: list[float] | None = None
     mesh_path: str | None = None  # where the upload waits on disk while queued (then ``mesh`` is empty)
 
     def spooled(self, path: Path) -> "JobInput":
@@ -134,7 +135,7 @@ def compute_frame_field(mesh, inp: JobInput):
             raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
     from core.cli import compute_field
 
-    return compute_field(mesh, inp.method, checkpoint=inp.checkpoint, up=inp.up)
+    return compute_field(mesh, inp.method, checkpoint=inp.checkpoint, up=inp.up, forward=inp.forward)
 
 
 def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> PipelineResult:

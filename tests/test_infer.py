@@ -140,9 +140,10 @@ def test_a_two_triangle_plane_is_resampled_to_the_network_resolution():
     assert edges.max() < 4 * edges.mean()
 
 
-def test_up_turns_a_z_up_mesh_to_the_networks_y_up():
-    """A z-up copy of a mesh with up=(0, 0, 1) gets the y-up mesh's field, turned with it."""
-    from core.infer import rotation_to_y
+def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
+    """A z-up copy of a mesh with up=(0, 0, 1) gets the y-up mesh's field, turned with it; so does
+    a z-up copy facing -y (Blender's axes) with forward=(0, -1, 0)."""
+    from core.infer import canonical_rotation, rotation_to_y
 
     V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
     to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z
@@ -150,6 +151,13 @@ def test_up_turns_a_z_up_mesh_to_the_networks_y_up():
     upright = learned_field(validate(V, F))
     z_up = learned_field(validate(V @ to_z.T, F), up=(0, 0, 1))
     assert np.allclose(z_up.u, upright.u @ to_z.T, atol=1e-6) and np.allclose(z_up.v, upright.v @ to_z.T, atol=1e-6)
+    # Blender's convention: z-up, facing -y
+    blender = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # x -> x, y -> z, z -> -y
+    assert np.allclose(canonical_rotation([0, 0, 1], [0, -1, 0]) @ blender, np.eye(3))
+    turned = learned_field(validate(V @ blender.T, F), up=(0, 0, 1), forward=(0, -1, 0))
+    assert np.allclose(turned.u, upright.u @ blender.T, atol=1e-6)
+    with pytest.raises(MeshError, match="parallel"):
+        canonical_rotation([0, 0, 1], [0, 0, -3])
     for up in ([0, 1, 0], [0, -2, 0], [1, 1, 1]):
         R = rotation_to_y(up)
         assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)

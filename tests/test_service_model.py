@@ -49,6 +49,8 @@ def test_shipped_checkpoint_serves_learned_fields(tmp_path):
         assert np.median(ang) < 1.0
         bad = c.post("/v1/fields?method=learned&up=0,0", files={"file": ("m.obj", small_torus())})
         assert bad.status_code == 422 and "up must be three numbers" in bad.json()["detail"]
+        parallel = c.post("/v1/fields?method=learned&up=0,0,1&forward=0,0,2", files={"file": ("m.obj", small_torus())})
+        assert parallel.status_code == 422 and "parallel" in parallel.json()["detail"]
         job = c.post("/v1/jobs", files={"file": ("m.obj", small_torus())}).json()  # default method: learned
         done = wait_for_job(c.get, job["id"])
         assert done["status"] == "succeeded", done["error"]

@@ -15,6 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", default=None, help="network checkpoint for --method learned")
     p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="the mesh's up direction for --method learned (default y; a z-up scan: 0 0 1)")
+    p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="the direction the body faces, for --method learned (default z)")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--target-faces", type=int, default=None, help="about this many quads")
     size.add_argument("--scale", type=float, default=None, help="multiply the field's edge lengths by S")
@@ -36,7 +38,7 @@ def _cmd_quad(args) -> int:
     if args.field:
         ff = load_json(args.field, mesh.frames())
     else:
-        ff = compute_field(mesh, args.method or "learned", args.checkpoint, up=args.up)
+        ff = compute_field(mesh, args.method or "learned", args.checkpoint, up=args.up, forward=args.forward)
     result = quadrangulate(mesh, ff, scale=args.scale, target_faces=args.target_faces, time_limit=args.time_limit)
     write_obj(args.output, result.vertices, result.quads)
     if args.report:
