@@ -184,8 +184,8 @@ def test_evaluate_with_tilt_turns_mesh_and_gt_together(dataset, tmp_path):
     run = tmp_path / "run"
     train(TrainOptions(data=str(dataset), out=str(run), epochs=1, epoch_steps=1, lr=1e-3, faces_per_step=100, progress=False))
     upright = evaluate(run / "best.pt", dataset, "test", tmp_path / "a")
-    tilt = evaluate(run / "best.pt", dataset, "test", tmp_path / "b", tilt_deg=30.0)
-    assert tilt["tilt_deg"] == 30.0
+    tilt = evaluate(run / "best.pt", dataset, "test", tmp_path / "b", tilt_deg=30.0, yaw_deg=90.0)
+    assert tilt["tilt_deg"] == 30.0 and tilt["yaw_deg"] == 90.0
     for key in ("mean_angle_deg", "pct_below_4_35"):
         assert tilt["summary"]["curvature"][key] == pytest.approx(upright["summary"]["curvature"][key], abs=1e-3)
     mesh = TriMesh(np.eye(3), np.array([[0, 1, 2]]))

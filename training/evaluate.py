@@ -33,19 +33,26 @@ def _load(path: Path) -> tuple[TriMesh, np.ndarray, np.ndarray]:
         return mesh, np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64)
 
 
-def tilted(mesh: TriMesh, gu: np.ndarray, gv: np.ndarray, degrees: float, seed: int) -> tuple[TriMesh, np.ndarray, np.ndarray]:
-    """The sample turned ``degrees`` away from y-up about a random horizontal axis (GT turned with it)."""
-    phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
-    axis = np.array([np.cos(phi), 0.0, np.sin(phi)])
+def _axis_rotation(axis: np.ndarray, degrees: float) -> np.ndarray:
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     a = np.radians(degrees)
-    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+
+
+def tilted(mesh: TriMesh, gu: np.ndarray, gv: np.ndarray, degrees: float, seed: int,
+           yaw: float = 0.0) -> tuple[TriMesh, np.ndarray, np.ndarray]:
+    """The sample turned ``yaw`` degrees about y (its heading), then ``degrees`` away from y-up
+    about a random horizontal axis; the GT turns with it."""
+    phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    R = _axis_rotation(np.array([np.cos(phi), 0.0, np.sin(phi)]), degrees) @ _axis_rotation(np.array([0.0, 1.0, 0.0]), yaw)
     return TriMesh(mesh.vertices @ R.T, mesh.faces), gu @ R.T, gv @ R.T
 
 
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
-             limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0) -> dict:
-    """Table-1 metrics; with ``tilt_deg`` every mesh is first turned that far from upright (robustness)."""
+             limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
+             yaw_deg: float = 0.0) -> dict:
+    """Table-1 metrics; with ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from
+    upright / from facing +z (robustness to orientation)."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     _, meta = load_checkpoint(checkpoint)
@@ -60,8 +67,8 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     per_sample = []
     for k, path in enumerate(files):
         mesh, gu, gv = _load(path)
-        if tilt_deg:
-            mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k)
+        if tilt_deg or yaw_deg:
+            mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k, yaw=yaw_deg)
         row = {"sample": path.name, "faces": mesh.num_faces}
         for method in methods:
             t = time.perf_counter()
@@ -82,6 +89,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "data_manifest_sha256": manifest_hash(data),
         "split": split,
         "tilt_deg": tilt_deg,
+        "yaw_deg": yaw_deg,
         "samples": len(files),
         "faces": int(sum(r["faces"] for r in per_sample)),
         "subjects": sorted({_subject(p) for p in files}),

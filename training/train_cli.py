@@ -50,6 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     p.add_argument("--tilt", type=float, default=0.0, metavar="DEG",
                    help="turn every mesh this far from upright first (about a random horizontal axis): robustness to tilt")
+    p.add_argument("--yaw", type=float, default=0.0, metavar="DEG",
+                   help="turn every mesh this far about y first (its heading, away from facing +z)")
     p.set_defaults(func=_cmd_evaluate)
 
 
@@ -72,6 +74,6 @@ def _cmd_evaluate(args) -> int:
     from training.evaluate import evaluate
 
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
-                      baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt)
+                      baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw)
     print(result["markdown"])
     return 0
