@@ -3,7 +3,7 @@
 Principal directions (libigl) are noisy where curvature is nearly umbilic, so the field
 is the smoothest 4-RoSy field that follows them where curvature is strongly anisotropic
 (and follows boundary tangents on open meshes and crease tangents on sharp edges): a sparse least-squares problem on the
-complex 4th-power representation z_f = exp(4iθ_f), solved with scipy.sparse. Sizes are
+complex 4th-power representation z_f = exp(4iθ_f), solved by sparse Cholesky (its real twin). Sizes are
 uniform: both vectors have the target edge length.
 """
 from __future__ import annotations
@@ -11,8 +11,8 @@ from __future__ import annotations
 import igl
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from core.cholesky import Factor
 from core.features import edge_directions, sharp_edges
 from core.field import FrameField
 from core.mesh import FaceFrames, MeshError, TriMesh, edge_topology
@@ -103,9 +103,13 @@ def smooth_cross_field(
     data = sp.diags(w_data)
     A = sp.vstack([smooth, data]).tocsc()
     b = np.concatenate([np.zeros(len(f), np.complex128), w_data * np.where(weight > 0, target, 1.0)])
-    AhA = (A.conj().T @ A).tocsc()
-    z = spla.spsolve(AhA, A.conj().T @ b)
-    return np.angle(z) / 4.0
+    H = (A.conj().T @ A).tocsr()
+    rhs = A.conj().T @ b
+    # the Hermitian system as its real symmetric positive definite twin [[Re, -Im], [Im, Re]]: sparse Cholesky
+    re, im = H.real, H.imag
+    twin = sp.bmat([[re, -im], [im, re]], format="csr")
+    x = Factor(twin).solve(np.concatenate([rhs.real, rhs.imag]))
+    return np.angle(x[:m] + 1j * x[m:]) / 4.0
 
 
 def tangent_targets(frames: FaceFrames, faces: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

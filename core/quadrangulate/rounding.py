@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from cholespy import CholeskySolverD, MatrixType
+
+from core.cholesky import Factor
 
 #: share of the still-free integer unknowns rounded per round
 BATCH_FRACTION = 0.125
@@ -20,26 +21,6 @@ MAX_SCHUR_UNKNOWNS = 1200
 #: right-hand sides per solve when forming the Schur complement: narrow blocks stay in cache
 #: (measured on the 80k-face body: 16–25 columns 1.9–2.0 s of solves, 200 columns 3.0–3.5 s)
 BLOCK_COLUMNS = 24
-
-
-class Factor:
-    """Sparse Cholesky (CHOLMOD via cholespy) with a tiny diagonal shift so gauge freedoms stay solvable."""
-
-    def __init__(self, K: sp.spmatrix):
-        n = K.shape[0]
-        self.n = n
-        if n == 0:
-            return
-        shift = 1e-10 * max(float(K.diagonal().mean()), 1e-300)
-        K = (sp.csr_matrix(K) + shift * sp.identity(n, format="csr")).tocoo()
-        self._chol = CholeskySolverD(n, K.row.astype(np.int32), K.col.astype(np.int32), K.data.astype(np.float64), MatrixType.COO)
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        b = np.ascontiguousarray(rhs, dtype=np.float64)
-        x = np.empty_like(b)
-        if self.n:
-            self._chol.solve(b, x)
-        return x
 
 
 def reduce_system(S: sp.csr_matrix, M: sp.csr_matrix, r: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
