@@ -94,8 +94,9 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
 def rotation_to_y(up) -> np.ndarray:
     """The rotation (3×3) that takes direction ``up`` to +y by the shortest turn."""
     a = np.asarray(up, np.float64).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.any(a):
         raise MeshError("invalid_parameter", f"'up' must be a non-zero direction of three numbers, not {up!r}.")
+    a = a / np.abs(a).max()  # (so that the norm cannot overflow)
     a = a / np.linalg.norm(a)
     y = np.array([0.0, 1.0, 0.0])
     axis, c = np.cross(a, y), float(a @ y)
@@ -112,8 +113,9 @@ def canonical_rotation(up=None, forward=None) -> np.ndarray:
     if forward is None:
         return R
     f = np.asarray(forward, np.float64).reshape(-1)
-    if f.shape != (3,) or not np.all(np.isfinite(f)) or np.linalg.norm(f) == 0:
+    if f.shape != (3,) or not np.all(np.isfinite(f)) or not np.any(f):
         raise MeshError("invalid_parameter", f"'forward' must be a non-zero direction of three numbers, not {forward!r}.")
+    f = f / np.abs(f).max()
     f = R @ (f / np.linalg.norm(f))
     f[1] = 0.0  # its heading in the horizontal plane
     if np.linalg.norm(f) < 1e-6:
