@@ -17,6 +17,7 @@ import torch
 from core.field import FrameField
 from core.mesh import MeshError, TriMesh, face_frames
 from core.network import FrameFieldNet, NetworkConfig, prepare
+from core.rotation import canonical_rotation
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default.pt"
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
@@ -89,40 +90,6 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
     )
     idx = np.asarray(idx, np.int64)
     return FrameField.from_world(frames, u[idx], v[idx])
-
-
-def rotation_to_y(up) -> np.ndarray:
-    """The rotation (3×3) that takes direction ``up`` to +y by the shortest turn."""
-    a = np.asarray(up, np.float64).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.any(a):
-        raise MeshError("invalid_parameter", f"'up' must be a non-zero direction of three numbers, not {up!r}.")
-    a = a / np.abs(a).max()  # (so that the norm cannot overflow)
-    a = a / np.linalg.norm(a)
-    y = np.array([0.0, 1.0, 0.0])
-    axis, c = np.cross(a, y), float(a @ y)
-    if np.linalg.norm(axis) < 1e-12:  # already up, or upside down: half a turn about x
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + K + K @ K / (1.0 + c)
-
-
-def canonical_rotation(up=None, forward=None) -> np.ndarray:
-    """The rotation that turns a mesh with these ``up`` and ``forward`` directions to the network's
-    own: y-up, facing +z (MakeHuman's axes). ``None`` keeps the network's direction."""
-    R = np.eye(3) if up is None else rotation_to_y(up)
-    if forward is None:
-        return R
-    f = np.asarray(forward, np.float64).reshape(-1)
-    if f.shape != (3,) or not np.all(np.isfinite(f)) or not np.any(f):
-        raise MeshError("invalid_parameter", f"'forward' must be a non-zero direction of three numbers, not {forward!r}.")
-    f = f / np.abs(f).max()
-    f = R @ (f / np.linalg.norm(f))
-    f[1] = 0.0  # its heading in the horizontal plane
-    if np.linalg.norm(f) < 1e-6:
-        raise MeshError("invalid_parameter", f"'forward' {list(forward)} must not be parallel to 'up'.")
-    a = -np.arctan2(f[0], f[2])  # the turn about y that takes the heading to +z
-    yaw = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
-    return yaw @ R
 
 
 def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None) -> FrameField:

@@ -143,7 +143,7 @@ def test_a_two_triangle_plane_is_resampled_to_the_network_resolution():
 def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
     """A z-up copy of a mesh with up=(0, 0, 1) gets the y-up mesh's field, turned with it; so does
     a z-up copy facing -y (Blender's axes) with forward=(0, -1, 0)."""
-    from core.infer import canonical_rotation, rotation_to_y
+    from core.rotation import canonical_rotation, rotation_to_y
 
     V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
     to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z

@@ -17,6 +17,7 @@ import torch
 from core.field import matched_errors, summarize_errors
 from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint
 from core.mesh import TriMesh
+from core.rotation import axis_rotation
 from training.samples import manifest_hash, split_files
 
 #: paper Table 1 (Dielen et al. 2021, DFAUST test set), for reference beside ours
@@ -33,18 +34,12 @@ def _load(path: Path) -> tuple[TriMesh, np.ndarray, np.ndarray]:
         return mesh, np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64)
 
 
-def _axis_rotation(axis: np.ndarray, degrees: float) -> np.ndarray:
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    a = np.radians(degrees)
-    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
-
-
 def tilted(mesh: TriMesh, gu: np.ndarray, gv: np.ndarray, degrees: float, seed: int,
            yaw: float = 0.0) -> tuple[TriMesh, np.ndarray, np.ndarray]:
     """The sample turned ``yaw`` degrees about y (its heading), then ``degrees`` away from y-up
     about a random horizontal axis; the GT turns with it."""
     phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
-    R = _axis_rotation(np.array([np.cos(phi), 0.0, np.sin(phi)]), degrees) @ _axis_rotation(np.array([0.0, 1.0, 0.0]), yaw)
+    R = axis_rotation(np.array([np.cos(phi), 0.0, np.sin(phi)]), np.radians(degrees)) @ axis_rotation(np.array([0.0, 1.0, 0.0]), np.radians(yaw))
     return TriMesh(mesh.vertices @ R.T, mesh.faces), gu @ R.T, gv @ R.T
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from core.network import MeshInput, prepare
+from core.rotation import axis_rotation
 from core.spirals import spirals
 
 SPLITS = ("train", "val", "test")
@@ -110,9 +111,7 @@ def random_rotation(max_degrees: float, generator: torch.Generator) -> torch.Ten
     axis = torch.randn(3, generator=generator, dtype=torch.float64)
     axis = axis / axis.norm().clamp_min(1e-12)
     angle = math.radians(max_degrees) * (2 * torch.rand((), generator=generator, dtype=torch.float64).item() - 1)
-    K = torch.tensor([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]], dtype=torch.float64)
-    R = torch.eye(3, dtype=torch.float64) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
-    return R.float()
+    return torch.as_tensor(axis_rotation(axis.numpy(), angle)).float()
 
 
 def augment(sample: Sample, max_degrees: float, generator: torch.Generator, spiral_reference=None) -> MeshInput:

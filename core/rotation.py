@@ -1,0 +1,45 @@
+"""Rotations: about an axis (Rodrigues), and the turns that bring a mesh to the network's axes."""
+from __future__ import annotations
+
+import numpy as np
+
+from core.mesh import MeshError
+
+
+def axis_rotation(axis: np.ndarray, radians: float) -> np.ndarray:
+    """The rotation (3×3) by ``radians`` about the unit vector ``axis`` (right-handed)."""
+    x, y, z = np.asarray(axis, np.float64)
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + np.sin(radians) * K + (1.0 - np.cos(radians)) * K @ K
+
+
+def rotation_to_y(up) -> np.ndarray:
+    """The rotation (3×3) that takes direction ``up`` to +y by the shortest turn."""
+    a = np.asarray(up, np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.any(a):
+        raise MeshError("invalid_parameter", f"'up' must be a non-zero direction of three numbers, not {up!r}.")
+    a = a / np.abs(a).max()  # (so that the norm cannot overflow)
+    a = a / np.linalg.norm(a)
+    y = np.array([0.0, 1.0, 0.0])
+    axis, c = np.cross(a, y), float(a @ y)
+    if np.linalg.norm(axis) < 1e-12:  # already up, or upside down: half a turn about x
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return axis_rotation(axis / np.linalg.norm(axis), float(np.arctan2(np.linalg.norm(axis), c)))
+
+
+def canonical_rotation(up=None, forward=None) -> np.ndarray:
+    """The rotation that turns a mesh with these ``up`` and ``forward`` directions to the network's
+    own: y-up, facing +z (MakeHuman's axes). ``None`` keeps the network's direction."""
+    R = np.eye(3) if up is None else rotation_to_y(up)
+    if forward is None:
+        return R
+    f = np.asarray(forward, np.float64).reshape(-1)
+    if f.shape != (3,) or not np.all(np.isfinite(f)) or not np.any(f):
+        raise MeshError("invalid_parameter", f"'forward' must be a non-zero direction of three numbers, not {forward!r}.")
+    f = f / np.abs(f).max()
+    f = R @ (f / np.linalg.norm(f))
+    f[1] = 0.0  # its heading in the horizontal plane
+    if np.linalg.norm(f) < 1e-6:
+        raise MeshError("invalid_parameter", f"'forward' {list(forward)} must not be parallel to 'up'.")
+    yaw = axis_rotation(np.array([0.0, 1.0, 0.0]), -float(np.arctan2(f[0], f[2])))  # the heading to +z
+    return yaw @ R
