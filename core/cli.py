@@ -58,15 +58,13 @@ def compute_field(mesh, method: str, checkpoint: str | None = None, edge_length:
     if method == "curvature":
         from core.curvature import curvature_field
 
-        ff = curvature_field(mesh, edge_length=edge_length)
-    elif method == "learned":
-        from core.infer import learned_field
-
-        ff = learned_field(mesh, checkpoint=checkpoint, up=up, forward=forward)
-    else:
+        return curvature_field(mesh, edge_length=edge_length)  # it finds its singularities anyway
+    if method != "learned":
         raise CliError(f"unknown field method '{method}'")
+    from core.infer import learned_field
     from core.quadrangulate.singularities import field_singularities
 
+    ff = learned_field(mesh, checkpoint=checkpoint, up=up, forward=forward)
     ff.singularities = field_singularities(mesh, ff)
     return ff
 

@@ -147,7 +147,8 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     Principal directions of a surface of revolution circle its poles (the caps of a capsule),
     an index +1 singularity that no quad mesh can have. Where the field has such singularities
     (index ±1 or more), the curvature data around them is dropped and the field re-solved:
-    smoothness alone splits a +1 into four +1/4 (valence-3) singularities.
+    smoothness alone splits a +1 into four +1/4 (valence-3) singularities. The field carries the
+    singular vertices found by that check (``FrameField.singularities``).
     """
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
@@ -163,7 +164,8 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     radius = SPLIT_RADIUS * default_edge_length(mesh)
     for _ in range(MAX_SPLIT_ROUNDS + 1):
         field = _fixed_size_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), h)
-        poles = [s["position"] for s in field_singularities(mesh, field) if abs(s["index"]) >= 1]
+        field.singularities = field_singularities(mesh, field)
+        poles = [s["position"] for s in field.singularities if abs(s["index"]) >= 1]
         if not poles:
             break
         near = np.zeros(len(frames), dtype=bool)
