@@ -3,8 +3,9 @@
 Principal directions (libigl) are noisy where curvature is nearly umbilic, so the field
 is the smoothest 4-RoSy field that follows them where curvature is strongly anisotropic
 (and follows boundary tangents on open meshes and crease tangents on sharp edges): a sparse least-squares problem on the
-complex 4th-power representation z_f = exp(4iθ_f), solved by sparse Cholesky (its real twin). Sizes are
-uniform: both vectors have the target edge length.
+complex 4th-power representation z_f = exp(4iθ_f), solved by sparse Cholesky (its real twin). Both
+vectors have the target edge length, except where the surface turns sharply: there quads are made small
+enough that one straddling the turn stays close to the surface (:func:`chord_limited_sizes`).
 """
 from __future__ import annotations
 
@@ -29,6 +30,12 @@ TANGENT_COHERENCE = 0.9
 MIN_ANISOTROPY = 0.1
 #: tiny pull towards each face's x axis so the problem is never singular (flat regions)
 REGULARIZER = 1e-6
+#: a quad straddling a sharp turn may leave the surface by at most this share of the bounding-box diagonal
+CHORD_TOLERANCE = 0.004
+#: sizes shrink near sharp turns to at most this factor of the target edge length, no further
+MIN_SIZE_FACTOR = 0.25
+#: neighbouring faces' sizes differ by at most this factor (a gentle gradation the parametrization can follow)
+SIZE_GRADATION = 1.3
 #: re-solves that free the curvature data around singularities of index ±1 or more
 MAX_SPLIT_ROUNDS = 4
 #: radius (in mean input edge lengths) of the first freed region; it doubles with each round
@@ -135,14 +142,43 @@ def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tup
     return faces, edge_directions(mesh.vertices, topo, frames, np.concatenate([boundary, creases, creases]), faces)
 
 
-def _fixed_size_field(frames: FaceFrames, theta: np.ndarray, h: float) -> FrameField:
-    u = h * np.stack([np.cos(theta), np.sin(theta)], axis=1)
-    v = h * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
+def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: dict, h: float) -> np.ndarray:
+    """Per-face edge length: ``h``, or less next to edges where the surface turns sharply.
+
+    A quad whose vertices lie a half edge length s/2 on either side of an edge with turning
+    (dihedral) angle β cuts the corner at a distance (s/2)·sin(β/2). Where no edge chain follows
+    such a turn (a bevel the remesher zigzagged, a crease the field cannot line up with), only
+    small quads keep the quad mesh within :data:`CHORD_TOLERANCE` of the diagonal; elsewhere the
+    size stays ``h``. Sizes grow away from the turn by at most :data:`SIZE_GRADATION` per face.
+    """
+    ef = topo["edge_faces"]
+    inner = (ef >= 0).all(axis=1)
+    f, g = ef[inner, 0], ef[inner, 1]
+    cos_turn = np.clip((frames.n[f] * frames.n[g]).sum(axis=1), -1.0, 1.0)
+    half_turn_sin = np.sqrt(np.maximum(0.5 * (1.0 - cos_turn), 0.0))  # sin(β/2)
+    limit = 2.0 * CHORD_TOLERANCE * mesh.bbox_diagonal() / np.maximum(half_turn_sin, 1e-12)
+    size = np.full(len(frames), np.log(h))
+    np.minimum.at(size, f, np.log(limit))
+    np.minimum.at(size, g, np.log(limit))
+    size = np.maximum(size, np.log(MIN_SIZE_FACTOR * h))
+    step = np.log(SIZE_GRADATION)
+    while True:  # grade: each face at most one step above its smallest neighbour
+        graded = size.copy()
+        np.minimum.at(graded, f, size[g] + step)
+        np.minimum.at(graded, g, size[f] + step)
+        if np.array_equal(graded, size):
+            return np.exp(size)
+        size = graded
+
+
+def _sized_field(frames: FaceFrames, theta: np.ndarray, size: np.ndarray) -> FrameField:
+    u = size[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    v = size[:, None] * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
     return FrameField(frames, u, v)
 
 
 def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameField:
-    """Cross field aligned with principal curvature directions, uniformly sized by ``edge_length``.
+    """Cross field aligned with principal curvature directions, sized by ``edge_length`` (smaller at sharp turns).
 
     Principal directions of a surface of revolution circle its poles (the caps of a capsule),
     an index +1 singularity that no quad mesh can have. Where the field has such singularities
@@ -162,8 +198,9 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)
     centroids = mesh.vertices[mesh.faces].mean(axis=1)
     radius = SPLIT_RADIUS * default_edge_length(mesh)
+    size = chord_limited_sizes(mesh, frames, topo, h)
     for _ in range(MAX_SPLIT_ROUNDS + 1):
-        field = _fixed_size_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), h)
+        field = _sized_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), size)
         field.singularities = field_singularities(mesh, field)
         poles = [s["position"] for s in field.singularities if abs(s["index"]) >= 1]
         if not poles:

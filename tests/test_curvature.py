@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from core.curvature import curvature_field, default_edge_length, principal_targets
+from core.curvature import CHORD_TOLERANCE, SIZE_GRADATION, chord_limited_sizes, curvature_field, default_edge_length, principal_targets
 from core.field import line_angle_deg
-from core.mesh import MeshError, validate
+from core.mesh import MeshError, edge_topology, validate
 from core.quadrangulate.singularities import field_singularities
-from meshes import grid, sphere, torus
+from meshes import cube, grid, sphere, torus
 
 
 def test_torus_field_follows_principal_directions_within_5_degrees():
@@ -17,7 +17,7 @@ def test_torus_field_follows_principal_directions_within_5_degrees():
     err = line_angle_deg(ff.u, phi)
     err = np.minimum(err, 90 - err)  # a cross: u may follow either principal direction
     assert err.mean() < 5.0 and np.percentile(err, 99) < 5.0
-    assert np.allclose(np.linalg.norm(ff.u, axis=1), 0.1) and np.allclose(np.linalg.norm(ff.v, axis=1), 0.1)
+    assert np.allclose(np.linalg.norm(ff.u, axis=1), 0.1) and np.allclose(np.linalg.norm(ff.v, axis=1), 0.1)  # smooth: no sharp turns
     assert np.allclose((ff.u * ff.v).sum(1), 0, atol=1e-12)
 
 
@@ -55,3 +55,19 @@ def test_noise_on_an_umbilic_surface_is_not_trusted():
     _, torus_confidence = principal_targets(donut, donut.frames())
     assert noisy_confidence.mean() < 0.05
     assert np.median(torus_confidence) > 0.3
+
+
+def test_sizes_shrink_where_the_surface_turns_sharply():
+    # a cube's 90° edges: a quad straddling one cuts the corner by (s/2)·sin 45°, which must stay
+    # within the chord tolerance; away from the edges the size is the target, graded in between
+    mesh = validate(*cube(8, quads=False))
+    topo, frames = edge_topology(mesh.faces), mesh.frames()
+    h = 0.05
+    size = chord_limited_sizes(mesh, frames, topo, h)
+    ef = topo["edge_faces"]
+    turn = np.arccos(np.clip((frames.n[ef[:, 0]] * frames.n[ef[:, 1]]).sum(1), -1, 1))
+    at_edges = np.unique(ef[turn > 1.0])
+    assert np.all(0.5 * size[at_edges] * np.sin(np.pi / 4) <= CHORD_TOLERANCE * mesh.bbox_diagonal() * (1 + 1e-9))
+    assert size.max() == pytest.approx(h) and size[at_edges].max() < 0.5 * h
+    ratio = size[ef[:, 0]] / size[ef[:, 1]]
+    assert np.all(np.maximum(ratio, 1 / ratio) <= SIZE_GRADATION * (1 + 1e-9))

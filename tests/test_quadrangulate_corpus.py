@@ -196,9 +196,7 @@ CASES = {
 }
 
 #: cases measured to miss a requirement today, with the cause; strict, so a fix shows up as XPASS.
-KNOWN_FAILURES = {
-    "cube-remeshed/curvature": "Hausdorff 1.1% (the remesh chamfers the cube's edges in a zigzag band: no vertex lies on them, so there is no crease chain to follow and quads cut across the bevel)",
-}
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 def run_case(name: str) -> dict:
