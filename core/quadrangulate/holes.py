@@ -33,6 +33,48 @@ MAX_STRIP = 400
 MAX_PARITY_SPLITS = 8
 
 
+class HalfEdges:
+    """The directed edges a→b of quads, looked up by binary search on sorted keys (no dict over the mesh).
+
+    ``find(a, b)`` gives (quad, slot) of the edge a→b or None; ``boundary()`` the edges whose
+    reverse is missing. Vertex ids beyond the quads' (vertices added later) are never found.
+    """
+
+    def __init__(self, quads: np.ndarray):
+        quads = np.asarray(quads, np.int64)
+        self.n = int(quads.max()) + 1 if quads.size else 0
+        keys = (quads * self.n + np.roll(quads, -1, 1)).ravel()
+        self._order = np.argsort(keys, kind="stable")
+        self._keys = keys[self._order]
+        self._quads = quads
+
+    def _slots(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Flat slot 4q + k of each edge a→b, or -1."""
+        a, b = np.asarray(a, np.int64), np.asarray(b, np.int64)
+        valid = (a >= 0) & (a < self.n) & (b >= 0) & (b < self.n)
+        key = np.where(valid, a * self.n + b, -1)
+        i = np.minimum(np.searchsorted(self._keys, key), max(len(self._keys) - 1, 0))
+        found = valid & (len(self._keys) > 0) & (self._keys[i] == key)
+        return np.where(found, self._order[i], -1)
+
+    def find(self, a: int, b: int) -> tuple[int, int] | None:
+        slot = int(self._slots(a, b))
+        return None if slot < 0 else divmod(slot, 4)
+
+    def __contains__(self, edge: tuple[int, int]) -> bool:
+        return int(self._slots(*edge)) >= 0
+
+    def contains_any(self, edges: np.ndarray) -> bool:
+        edges = np.asarray(edges, np.int64).reshape(-1, 2)
+        return bool((self._slots(edges[:, 0], edges[:, 1]) >= 0).any())
+
+    def boundary(self) -> list[tuple[int, int]]:
+        """Edges a→b (as int pairs) whose reverse b→a is no quad's edge."""
+        a, b = self._quads.ravel(), np.roll(self._quads, -1, 1).ravel()
+        lonely = self._slots(b, a) < 0
+        return list(zip(a[lonely].tolist(), b[lonely].tolist()))
+
+
 def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
     """(vertices, quads, report) with the holes closed; see the module docstring.
 
@@ -65,7 +107,7 @@ def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.nda
     points = [vertices]
     count = len(vertices)
     new_quads = [quads]
-    directed = set(map(tuple, np.stack([quads, np.roll(quads, -1, 1)], 2).reshape(-1, 2).tolist()))
+    existing, added_edges = HalfEdges(quads), set()
     for loop in holes:
         n = len(loop)
         if n % 2 or len(set(loop.tolist())) != n:
@@ -81,10 +123,10 @@ def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.nda
         fill = np.concatenate(fill)
         fill_edges = list(map(tuple, np.stack([fill, np.roll(fill, -1, 1)], 2).reshape(-1, 2).tolist()))
         # each new directed edge must be new, and its reverse either new or a hole edge (the mesh's b->a)
-        if len(set(fill_edges)) != len(fill_edges) or any(e in directed for e in fill_edges):
+        if len(set(fill_edges)) != len(fill_edges) or existing.contains_any(fill_edges) or any(e in added_edges for e in fill_edges):
             report["holes_left"].append({"size": int(n), "reason": "filling would not be manifold"})
             continue
-        directed.update(fill_edges)
+        added_edges.update(fill_edges)
         points.extend(added)
         count += sum(len(x) for x in added)
         new_quads.append(fill)
@@ -102,10 +144,9 @@ def boundary_loops(quads: np.ndarray, vertices: np.ndarray) -> list[np.ndarray]:
     v->u about the vertex normal (the same hole's side), never the end of u's own quad fan when
     there is another choice, so loops stay simple and in the right cyclic order.
     """
-    nxt = np.roll(quads, -1, 1)
     prv = np.roll(quads, 1, 1)
-    directed = {(int(a), int(b)): (q, k) for q, row in enumerate(quads) for k, (a, b) in enumerate(zip(row, nxt[q]))}
-    hole_edges = [(b, a) for (a, b) in directed if (b, a) not in directed]
+    directed = HalfEdges(quads)
+    hole_edges = [(b, a) for (a, b) in directed.boundary()]
     out_edges: dict[int, list[int]] = {}
     for v, w in hole_edges:
         out_edges.setdefault(v, []).append(w)
@@ -115,12 +156,13 @@ def boundary_loops(quads: np.ndarray, vertices: np.ndarray) -> list[np.ndarray]:
             successor[(u, v)] = (v, out_edges[v][0])
             continue
         # the end of the fan of quads that starts with the quad holding v->u
-        q, k = directed[(v, u)]
+        q, k = directed.find(v, u)
         for _ in range(len(quads) + 1):
             p = int(prv[q, k])
-            if (v, p) not in directed:
+            step = directed.find(v, p)
+            if step is None:
                 break
-            q, k = directed[(v, p)]
+            q, k = step
         candidates = [w for w in out_edges[v] if w != p]
         successor[(u, v)] = (v, _clockwise_first(vertices, quads, v, u, candidates))
     loops, seen = [], set()
@@ -276,10 +318,9 @@ def _pair_odd_holes(vertices: np.ndarray, quads: np.ndarray, holes: list[np.ndar
 def _shortest_strip(quads: np.ndarray, holes: list[set], odd: list[bool]):
     """Best quad strip from a boundary edge of an odd hole to one of another hole: one ending at an
     odd hole first, then the shortest; (quads, entry edge slots, (start hole, end hole)) or None."""
-    nxt = np.roll(quads, -1, 1)
-    directed = {(int(a), int(b)): (q, k) for q, row in enumerate(quads) for k, (a, b) in enumerate(zip(row, nxt[q]))}
+    directed = HalfEdges(quads)
     owner = {}
-    for a, b in [e for e in directed if e[::-1] not in directed]:
+    for a, b in directed.boundary():
         for h, verts in enumerate(holes):
             if a in verts and b in verts:
                 owner[(a, b)] = h
@@ -287,20 +328,21 @@ def _shortest_strip(quads: np.ndarray, holes: list[set], odd: list[bool]):
     for (a, b), h in owner.items():
         if not odd[h]:
             continue
-        q, k = directed[(a, b)]
+        q, k = directed.find(a, b)
         quad_ids, entry, visited = [], [], set()
         while len(quad_ids) < MAX_STRIP and q not in visited:
             visited.add(q)
             quad_ids.append(q)
             entry.append(k)
             c, d = int(quads[q, (k + 2) % 4]), int(quads[q, (k + 3) % 4])
-            if (d, c) not in directed:
+            step = directed.find(d, c)
+            if step is None:
                 end = owner.get((c, d))
                 key = None if end is None or end == h else (not odd[end], len(quad_ids))
                 if key is not None and (best_key is None or key < best_key):
                     best, best_key = (list(quad_ids), list(entry), (h, end)), key
                 break
-            q, k = directed[(d, c)]
+            q, k = step
     return best
 
 
