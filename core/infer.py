@@ -2,8 +2,9 @@
 
 Any input resolution: the mesh is resampled (isotropic remesh) to the network's
 training resolution unless it is already close to it, the network predicts a
-frame per resampled face, and each input face takes the frame of the resampled
-face closest to its barycenter, projected into its own tangent plane and
+frame per resampled face, the frames are lightly smoothed (core.field_smoothing: the
+network predicts each face on its own), and each input face takes the frame of the
+resampled face closest to its barycenter, projected into its own tangent plane and
 expressed in its own local frame.
 """
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 import torch
 
 from core.field import FrameField
+from core.field_smoothing import smooth_frames
 from core.mesh import MeshError, TriMesh, face_frames
 from core.network import FrameFieldNet, NetworkConfig, prepare
 from core.rotation import canonical_rotation
@@ -23,6 +25,11 @@ DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default.p
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
 #: inputs within this factor of the network's face count are used as they are
 RESOLUTION_TOLERANCE = 1.35
+#: passes of neighbour averaging of the predicted frames, and how far each pass pulls a frame, picked on
+#: the validation split (d-r10h4 checkpoint, 40 meshes: raw 6.72° / 50.9 % under 4.35°; 3 × 0.5 6.26° / 55.0 %;
+#: 2 × 0.5, 4 × 0.5, 2 × 0.7 within 0.02°; matching-weighted neighbours, see core.field_smoothing)
+SMOOTHING_PASSES = 3
+SMOOTHING_WEIGHT = 0.5
 
 
 def load_checkpoint(path: str | Path | None = None) -> tuple[FrameFieldNet, dict]:
@@ -92,18 +99,22 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
     return FrameField.from_world(frames, u[idx], v[idx])
 
 
-def learned_field(mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None) -> FrameField:
+def learned_field(
+    mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES
+) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
 
     The network was trained on y-up bodies facing +z; ``up`` and ``forward`` name the mesh's own
     directions when they differ (a z-up scan: ``up=(0, 0, 1)``; a body facing +x:
     ``forward=(1, 0, 0)``), and the mesh is turned to the network's axes for inference.
+    ``smoothing_passes=0`` gives the network's raw per-face predictions.
     """
     model, _ = load_checkpoint(checkpoint)
     V, F = resample_for_network(mesh, model.config.target_faces)
     R = canonical_rotation(up, forward)
     u, v = predict(model, V @ R.T, F)
     u, v = u @ R, v @ R  # back to the mesh's own axes
+    u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:
         return FrameField.from_world(mesh.frames(), u, v)
     return transfer(V, F, u, v, mesh)

@@ -6,7 +6,17 @@ import numpy as np
 import pytest
 import torch
 
-from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint, predict, resample_for_network, transfer
+from core.field_smoothing import smooth_frames
+from core.infer import (
+    DEFAULT_CHECKPOINT,
+    SMOOTHING_PASSES,
+    SMOOTHING_WEIGHT,
+    learned_field,
+    load_checkpoint,
+    predict,
+    resample_for_network,
+    transfer,
+)
 from core.mesh import MeshError, TriMesh, face_frames, validate
 from core.network import FrameFieldNet, named_config
 from meshes import grid, sphere, torus
@@ -70,8 +80,11 @@ def test_near_resolution_inputs_are_used_as_they_are(ckpt):
     mesh = validate(V, F)
     model, _ = load_checkpoint(ckpt)
     u, v = predict(model, mesh.vertices, mesh.faces)
-    ff = learned_field(mesh, ckpt)
-    assert np.allclose(ff.u, u) and np.allclose(ff.v, v)
+    raw = learned_field(mesh, ckpt, smoothing_passes=0)
+    assert np.allclose(raw.u, u) and np.allclose(raw.v, v)
+    ff = learned_field(mesh, ckpt)  # the same predictions, smoothed on the same faces
+    su, sv = smooth_frames(mesh.vertices, mesh.faces, u, v, SMOOTHING_PASSES, SMOOTHING_WEIGHT)
+    assert np.allclose(ff.u, su) and np.allclose(ff.v, sv)
 
 
 def test_prediction_scales_with_the_mesh(ckpt):
@@ -148,7 +161,7 @@ def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
     V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
     to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z
     assert np.allclose(to_z @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
-    upright = learned_field(validate(V, F))
+    upright = learned_field(validate(V, F))  # (its smoothing turns with the mesh too: it is continuous)
     z_up = learned_field(validate(V @ to_z.T, F), up=(0, 0, 1))
     assert np.allclose(z_up.u, upright.u @ to_z.T, atol=1e-6) and np.allclose(z_up.v, upright.v @ to_z.T, atol=1e-6)
     # Blender's convention: z-up, facing -y

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from core.field import matched_errors, summarize_errors
-from core.infer import DEFAULT_CHECKPOINT, learned_field, load_checkpoint
+from core.infer import DEFAULT_CHECKPOINT, SMOOTHING_PASSES, learned_field, load_checkpoint
 from core.mesh import TriMesh
 from core.rotation import axis_rotation
 from training.samples import manifest_hash, split_files
@@ -45,9 +45,10 @@ def tilted(mesh: TriMesh, gu: np.ndarray, gv: np.ndarray, degrees: float, seed: 
 
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
-             yaw_deg: float = 0.0) -> dict:
+             yaw_deg: float = 0.0, smoothing: bool = True) -> dict:
     """Table-1 metrics; with ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from
-    upright / from facing +z (robustness to orientation)."""
+    upright / from facing +z (robustness to orientation); ``smoothing=False`` scores the network's
+    raw per-face predictions (the learned field without its smoothing passes)."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     _, meta = load_checkpoint(checkpoint)
@@ -55,6 +56,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     if not files:
         raise FileNotFoundError(f"the '{split}' split of {data} has no samples")
     methods = METHODS if baseline else METHODS[:1]
+    passes = SMOOTHING_PASSES if smoothing else 0
     if baseline:
         from core.curvature import curvature_field
     pooled: dict[str, dict[str, list]] = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in methods}
@@ -67,7 +69,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         row = {"sample": path.name, "faces": mesh.num_faces}
         for method in methods:
             t = time.perf_counter()
-            ff = learned_field(mesh, checkpoint) if method == "learned" else curvature_field(mesh)
+            ff = learned_field(mesh, checkpoint, smoothing_passes=passes) if method == "learned" else curvature_field(mesh)
             seconds[method] += time.perf_counter() - t
             err = matched_errors(ff.u, ff.v, gu, gv)
             for k in pooled[method]:
@@ -85,6 +87,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "split": split,
         "tilt_deg": tilt_deg,
         "yaw_deg": yaw_deg,
+        "smoothing": smoothing,
         "samples": len(files),
         "faces": int(sum(r["faces"] for r in per_sample)),
         "subjects": sorted({_subject(p) for p in files}),

@@ -47,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output folder for metrics.json, metrics.md, angle_cdf.png")
     p.add_argument("--limit", type=int, default=None, help="evaluate at most this many samples")
     p.add_argument("--no-baseline", action="store_true", help="skip the curvature baseline")
+    p.add_argument("--raw-network", action="store_true", help="score the network's per-face predictions without the learned field's smoothing")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     p.add_argument("--tilt", type=float, default=0.0, metavar="DEG",
                    help="turn every mesh this far from upright first (about a random horizontal axis): robustness to tilt")
@@ -74,6 +75,7 @@ def _cmd_evaluate(args) -> int:
     from training.evaluate import evaluate
 
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
-                      baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw)
+                      baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw,
+                      smoothing=not args.raw_network)
     print(result["markdown"])
     return 0
