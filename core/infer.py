@@ -4,8 +4,9 @@ Any input resolution: the mesh is resampled (isotropic remesh) to the network's
 training resolution unless it is already close to it, the network predicts a
 frame per resampled face, the frames are lightly smoothed (core.field_smoothing: the
 network predicts each face on its own), and each input face takes the frame of the
-resampled face closest to its barycenter, projected into its own tangent plane and
-expressed in its own local frame.
+resampled face closest to its barycenter (one facing the same way), projected into its
+own tangent plane and expressed in its own local frame; on an input finer than the
+network's mesh the same smoothing then evens out the patches that one frame covers.
 """
 from __future__ import annotations
 
@@ -25,6 +26,10 @@ DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default.p
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
 #: inputs within this factor of the network's face count are used as they are
 RESOLUTION_TOLERANCE = 1.35
+#: a source face whose normal is this far from the target face's does not give it its frame ...
+TRANSFER_MAX_TURN_DEG = 60.0
+#: ... when one of this many nearest source faces faces the same way
+TRANSFER_CANDIDATES = 16
 #: passes of neighbour averaging of the predicted frames, and how far each pass pulls a frame, picked on
 #: the validation split (d-r10h4 checkpoint, 40 meshes: raw 6.72° / 50.9 % under 4.35°; 3 × 0.5 6.26° / 55.0 %;
 #: 2 × 0.5, 4 × 0.5, 2 × 0.7 within 0.02°; matching-weighted neighbours, see core.field_smoothing)
@@ -88,14 +93,31 @@ def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray) -> tu
 
 
 def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: np.ndarray, mesh: TriMesh) -> FrameField:
-    """Per-face world vectors on a source mesh -> a FrameField on ``mesh`` by closest point."""
+    """Per-face world vectors on a source mesh -> a FrameField on ``mesh`` by closest point.
+
+    Where the closest source face faces another way (more than :data:`TRANSFER_MAX_TURN_DEG` off:
+    across a thin part such as a finger, whose coarse resample lies a little off the fine surface),
+    its frame would be projected to almost nothing; the nearest of the :data:`TRANSFER_CANDIDATES`
+    source faces (by centroid) that faces the same way gives the frame instead.
+    """
     import igl
+    from scipy.spatial import cKDTree
 
     frames = mesh.frames()
-    _, idx, _ = igl.point_mesh_squared_distance(
-        np.ascontiguousarray(frames.p), np.ascontiguousarray(src_vertices, np.float64), np.ascontiguousarray(src_faces, np.int64)
-    )
+    src_vertices = np.ascontiguousarray(src_vertices, np.float64)
+    src_faces = np.ascontiguousarray(src_faces, np.int64)
+    _, idx, _ = igl.point_mesh_squared_distance(np.ascontiguousarray(frames.p), src_vertices, src_faces)
     idx = np.asarray(idx, np.int64)
+    src = face_frames(src_vertices, src_faces)
+    min_cos = np.cos(np.radians(TRANSFER_MAX_TURN_DEG))
+    turned = np.nonzero((src.n[idx] * frames.n).sum(axis=1) < min_cos)[0]
+    if len(turned):
+        k = min(TRANSFER_CANDIDATES, len(src_faces))
+        _, near = cKDTree(src.p).query(frames.p[turned], k=k)
+        near = np.asarray(near, np.int64).reshape(len(turned), k)
+        agrees = (src.n[near] * frames.n[turned][:, None, :]).sum(axis=2) >= min_cos
+        found = agrees.any(axis=1)
+        idx[turned[found]] = near[found, np.argmax(agrees[found], axis=1)]
     return FrameField.from_world(frames, u[idx], v[idx])
 
 
@@ -117,4 +139,9 @@ def learned_field(
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:
         return FrameField.from_world(mesh.frames(), u, v)
-    return transfer(V, F, u, v, mesh)
+    field = transfer(V, F, u, v, mesh)
+    if mesh.num_faces <= len(F):
+        return field
+    # a finer input holds each resampled face's frame on a patch of its faces: even the patches out
+    u, v = smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, smoothing_passes, SMOOTHING_WEIGHT)
+    return FrameField.from_world(field.frames, u, v)

@@ -107,6 +107,22 @@ def test_transfer_takes_the_closest_face():
     assert np.allclose(ff.u[:, 1:], 0.0)
 
 
+def test_transfer_skips_a_closer_face_that_faces_the_other_way():
+    # a thin slab: its top sheet (facing +z, u along x) and bottom sheet (facing -z, u along y); a
+    # target sheet facing -z lies nearer the top sheet, as a fine finger's underside can lie nearer the
+    # upper side of its coarse resample: it must take the bottom sheet's frame, not a projected-away one
+    V, F = grid(4, 4, quads=False)
+    top = V + [0.0, 0.0, 0.01]
+    bottom = V - [0.0, 0.0, 0.01]
+    src_V = np.concatenate([top, bottom])
+    src_F = np.concatenate([F, F[:, ::-1] + len(V)])
+    src_u = np.where(np.arange(len(src_F))[:, None] < len(F), [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    target = TriMesh(V * 0.999 + [0.002, 0.002, 0.005], F[:, ::-1].copy())
+    assert np.all(target.frames().n[:, 2] < -0.99)
+    ff = transfer(src_V, src_F, src_u, src_u, target)
+    assert np.allclose(ff.u, [0.0, 1.0, 0.0])
+
+
 def test_shipped_checkpoint_loads_and_is_small():
     assert DEFAULT_CHECKPOINT.is_file(), "models/default.pt must be committed"
     assert DEFAULT_CHECKPOINT.stat().st_size <= 25 * 2**20
@@ -177,3 +193,19 @@ def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
         assert np.allclose(R @ (np.asarray(up) / np.linalg.norm(up)), [0, 1, 0])
     with pytest.raises(MeshError):
         rotation_to_y([0, 0, 0])
+
+
+def test_a_finer_input_gets_its_transferred_patches_evened_out():
+    from core.mesh import edge_topology
+
+    mesh = validate(*torus(160, 64))  # 20480 faces: resampled to 8000, the field transferred back
+    ef = edge_topology(mesh.faces)["edge_faces"]
+    ef = ef[(ef >= 0).all(1)]
+
+    def roughness(ff):  # mean angle between neighbouring faces' frames (matched)
+        from core.field import matched_errors
+
+        return matched_errors(ff.u[ef[:, 0]], ff.v[ef[:, 0]], ff.u[ef[:, 1]], ff.v[ef[:, 1]])["angle_deg"].mean()
+
+    raw = learned_field(mesh, smoothing_passes=0)
+    assert roughness(learned_field(mesh)) < 0.5 * roughness(raw)
