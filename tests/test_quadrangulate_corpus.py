@@ -185,6 +185,7 @@ CASES = {
     "body80k/gt": (_body(80000), "gt", True, True),
     "body10k/curvature": (_body(10000), "curvature", True, False),
     "body10k/learned": (_body(10000), "learned", True, True),
+    "body40k/learned": (_body(40000), "learned", True, True),  # finer than the network's mesh: transferred
     "body10k-cut/curvature": (_plain(lambda: _body_cut(10000)), "curvature", True, False),
     "makehuman-a/gt": (_mh(0), "gt", True, True),
     "makehuman-b/gt": (_mh(1), "gt", True, True),
