@@ -10,6 +10,10 @@
 2. Scaling: body remeshes with 10k … 160k triangles, both asked for about n/2 quads.
 3. Peak memory (VmHWM of a fresh subprocess that only loads the mesh + field and quadrangulates;
    ru_maxrss is not used because Linux carries it over from the parent across exec).
+
+Both tools are timed warm: each first runs once on a small body, untimed, so the numba kernels'
+one-time load from their cache (~0.2 s, paid once per process, e.g. when the service starts) is
+not charged to the first timed input.
 """
 from __future__ import annotations
 
@@ -137,6 +141,13 @@ def render_wireframe(vertices: np.ndarray, quads: np.ndarray, path: str) -> None
     plt.close(fig)
 
 
+def warm_up() -> None:
+    """One untimed run of each tool on a small body (numba loads its compiled kernels on first use)."""
+    mesh, ff = body_case(5000)
+    quadrangulate(mesh, ff, target_faces=2500)
+    instant_meshes(mesh.vertices, mesh.faces, 2500)
+
+
 def gtf_rebuild(png: str | None = None) -> None:
     print("== GTF rebuild: MakeHuman body, 40k triangles, GT field from Q, no scale override")
     mesh, ff = body_case(40000)
@@ -180,6 +191,8 @@ def main() -> None:
     ap.add_argument("--parts", nargs="*", default=["gtf", "scaling", "memory"], choices=["gtf", "scaling", "memory"])
     ap.add_argument("--png", default=None, help="also render the rebuilt body's quad wireframe to this PNG")
     args = ap.parse_args()
+    if "gtf" in args.parts or "scaling" in args.parts:
+        warm_up()
     if "gtf" in args.parts:
         gtf_rebuild(args.png)
     if "scaling" in args.parts:
