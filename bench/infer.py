@@ -3,7 +3,7 @@
     .venv/bin/python bench/infer.py [--faces 16000] [--checkpoint models/default.pt] [--threads 1] [--repeats 3]
 
 Prints, for one MakeHuman body remesh with about ``--faces`` triangles: the time of
-``learned_field`` (resample to the network's resolution, spirals, network, transfer back)
+``learned_field`` (resample to the network's resolution, spirals, network, smoothing, transfer back)
 and its parts, the time of ``curvature_field`` on the same mesh, and their ratio; then
 the time of one training step (small config, 16k faces, 4000 sampled faces) against the
 paper config's step on the same mesh. Medians of ``--repeats`` runs after one warm-up.
@@ -61,7 +61,8 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     from core.curvature import curvature_field
-    from core.infer import load_checkpoint, learned_field, predict, resample_for_network, transfer
+    from core.field_smoothing import smooth_frames
+    from core.infer import SMOOTHING_PASSES, SMOOTHING_WEIGHT, load_checkpoint, learned_field, predict, resample_for_network, transfer
     from core.mesh import validate
     from meshes import body_triangles
 
@@ -78,15 +79,20 @@ def main() -> None:
         t1 = time.perf_counter()
         u, v = predict(model, V, F)
         t2 = time.perf_counter()
-        transfer(V, F, u, v, mesh)
+        u, v = smooth_frames(V, F, u, v, SMOOTHING_PASSES, SMOOTHING_WEIGHT)
         t3 = time.perf_counter()
-        parts.update(resample=t1 - t0, network=t2 - t1, transfer=t3 - t2)
+        field = transfer(V, F, u, v, mesh)
+        t4 = time.perf_counter()
+        if mesh.num_faces > len(F):  # a finer input is smoothed again after the transfer
+            smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, SMOOTHING_PASSES, SMOOTHING_WEIGHT)
+        t5 = time.perf_counter()
+        parts.update(resample=t1 - t0, network=t2 - t1, transfer=t4 - t3, smoothing=(t3 - t2) + (t5 - t4))
 
     timed_parts()
     learned = _median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
     curvature = _median_seconds(lambda: curvature_field(mesh), args.repeats)
-    print(f"learned_field   {learned:7.3f} s  (resample {parts['resample']:.3f}, spirals+network {parts['network']:.3f}, "
-          f"transfer {parts['transfer']:.3f})")
+    print(f"learned_field   {learned:7.3f} s  (median; one first run's parts: resample {parts['resample']:.3f}, "
+          f"spirals+network {parts['network']:.3f}, smoothing {parts['smoothing']:.3f}, transfer {parts['transfer']:.3f})")
     print(f"curvature_field {curvature:7.3f} s")
     print(f"ratio learned / curvature: {learned / curvature:.2f}   goal: learned <= 1 s -> {'met' if learned <= 1.0 else 'NOT met'}")
 
