@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.field import line_angle_deg
 from core.mesh import edge_topology, face_frames
 
 
 def smooth_frames(
-    vertices: np.ndarray, faces: np.ndarray, u: np.ndarray, v: np.ndarray, passes: int = 2, weight: float = 0.5
+    vertices: np.ndarray, faces: np.ndarray, u: np.ndarray, v: np.ndarray, passes: int, weight: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """World (u, v) per face after ``passes`` rounds, each pulling a frame ``weight`` of the way towards its
     matched neighbours (each neighbour weighted by its match, so a fully matching ring gives their mean)."""
@@ -53,15 +54,10 @@ def smooth_frames(
         for a, b in ((ug, vg), (vg, ug)):  # both orderings, each by how well it matches (a tie blends them)
             a = a * np.where((a * u[f]).sum(axis=1) < 0, -1.0, 1.0)[:, None]
             b = b * np.where((b * v[f]).sum(axis=1) < 0, -1.0, 1.0)[:, None]
-            trust = np.clip(1.0 - (_line_angle(u[f], a) + _line_angle(v[f], b)) / (np.pi / 2), 0.0, 1.0)[:, None]
+            trust = np.clip(1.0 - (line_angle_deg(u[f], a) + line_angle_deg(v[f], b)) / 90.0, 0.0, 1.0)[:, None]
             np.add.at(pull_u, f, trust * (a - u[f]))
             np.add.at(pull_v, f, trust * (b - v[f]))
         u = u + weight * pull_u / count
         v = v + weight * pull_v / count
     return u, v
 
-
-def _line_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (radians, 0..π/2) between the lines of the rows of a and b."""
-    c = np.abs((a * b).sum(axis=1)) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-    return np.arccos(np.clip(c, 0.0, 1.0))

@@ -13,13 +13,18 @@ def axis_rotation(axis: np.ndarray, radians: float) -> np.ndarray:
     return np.eye(3) + np.sin(radians) * K + (1.0 - np.cos(radians)) * K @ K
 
 
+def unit_direction(name: str, value) -> np.ndarray:
+    """``value`` as a unit 3-vector, or a MeshError naming the parameter ``name``."""
+    a = np.asarray(value, np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.any(a):
+        raise MeshError("invalid_parameter", f"'{name}' must be a non-zero direction of three numbers, not {value!r}.")
+    a = a / np.abs(a).max()  # (so that the norm cannot overflow)
+    return a / np.linalg.norm(a)
+
+
 def rotation_to_y(up) -> np.ndarray:
     """The rotation (3×3) that takes direction ``up`` to +y by the shortest turn."""
-    a = np.asarray(up, np.float64).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.any(a):
-        raise MeshError("invalid_parameter", f"'up' must be a non-zero direction of three numbers, not {up!r}.")
-    a = a / np.abs(a).max()  # (so that the norm cannot overflow)
-    a = a / np.linalg.norm(a)
+    a = unit_direction("up", up)
     y = np.array([0.0, 1.0, 0.0])
     axis, c = np.cross(a, y), float(a @ y)
     if np.linalg.norm(axis) < 1e-12:  # already up, or upside down: half a turn about x
@@ -33,11 +38,7 @@ def canonical_rotation(up=None, forward=None) -> np.ndarray:
     R = np.eye(3) if up is None else rotation_to_y(up)
     if forward is None:
         return R
-    f = np.asarray(forward, np.float64).reshape(-1)
-    if f.shape != (3,) or not np.all(np.isfinite(f)) or not np.any(f):
-        raise MeshError("invalid_parameter", f"'forward' must be a non-zero direction of three numbers, not {forward!r}.")
-    f = f / np.abs(f).max()
-    f = R @ (f / np.linalg.norm(f))
+    f = R @ unit_direction("forward", forward)
     f[1] = 0.0  # its heading in the horizontal plane
     if np.linalg.norm(f) < 1e-6:
         raise MeshError("invalid_parameter", f"'forward' {list(forward)} must not be parallel to 'up'.")

@@ -61,9 +61,6 @@ class HalfEdges:
         slot = int(self._slots(a, b))
         return None if slot < 0 else divmod(slot, 4)
 
-    def __contains__(self, edge: tuple[int, int]) -> bool:
-        return int(self._slots(*edge)) >= 0
-
     def contains_any(self, edges: np.ndarray) -> bool:
         edges = np.asarray(edges, np.int64).reshape(-1, 2)
         return bool((self._slots(edges[:, 0], edges[:, 1]) >= 0).any())
