@@ -7,7 +7,9 @@
    Prints time, ratio, and the structure numbers (irregular vertices vs Q's, edge-flow angles).
    Instant Meshes subdivides its quad-dominant output once into pure quads, so it is asked for a
    quarter of the face count to end at a similar number of quads (both counts are printed).
-2. Scaling: body remeshes with 10k … 160k triangles, both asked for about n/2 quads.
+2. Scaling: body remeshes with 10k … 160k triangles, both asked for about n/2 quads. Besides
+   the totals it prints the singularities, the integer unknowns, the seconds of the sparse
+   factorisation and of the rounding's Schur complement, and the cost without those two.
 3. Peak memory (VmHWM of a fresh subprocess that only loads the mesh + field and quadrangulates;
    ru_maxrss is not used because Linux carries it over from the parent across exec).
 
@@ -171,17 +173,31 @@ def gtf_rebuild(png: str | None = None) -> None:
 
 def scaling(sizes: list[int]) -> None:
     print("\n== scaling (body remeshes, both asked for about n/2 quads)")
-    print(f"{'triangles':>10} {'ours s':>8} {'ours CPU':>9} {'quads':>7} {'IM s':>8} {'IM CPU':>8} {'IM faces':>8} {'ratio':>6} {'CPU ratio':>9} {'ours CPU us/(n ln n)':>21}")
+    print(
+        f"{'triangles':>10} {'ours s':>8} {'ours CPU':>9} {'quads':>7} {'IM s':>8} {'IM CPU':>8} {'IM faces':>8} {'ratio':>6} {'CPU ratio':>9} "
+        f"{'ours CPU us/(n ln n)':>21} {'sings':>6} {'integer':>8} {'factor s':>9} {'Schur s':>8} {'rest us/(n ln n)':>17}"
+    )
+    per_nlogn, rest_per_nlogn = [], []
     for n in sizes:
         mesh, ff = body_case(n)
         target = len(mesh.faces) // 2
         t_ours, result = ours(mesh, ff, target_faces=target)
         t_im, im_faces = instant_meshes(mesh.vertices, mesh.faces, target)
         nlogn = len(mesh.faces) * np.log(len(mesh.faces))
+        param = result.report["parametrization"]
+        factor_s, schur_s = param["factor_seconds"], param.get("schur_seconds", 0.0)
+        per_nlogn.append(1e6 * t_ours.cpu / nlogn)
+        rest_per_nlogn.append(1e6 * (t_ours.cpu - factor_s - schur_s) / nlogn)
         print(
             f"{len(mesh.faces):>10} {t_ours.wall:>8.2f} {t_ours.cpu:>9.2f} {len(result.quads):>7} {t_im.wall:>8.2f} {t_im.cpu:>8.2f} {im_faces:>8} "
-            f"{t_ours.wall / t_im.wall:>6.2f} {t_ours.cpu / t_im.cpu:>9.2f} {1e6 * t_ours.cpu / nlogn:>21.3f}"
+            f"{t_ours.wall / t_im.wall:>6.2f} {t_ours.cpu / t_im.cpu:>9.2f} {per_nlogn[-1]:>21.3f} {len(result.report['singularities']):>6} "
+            f"{param['integer_unknowns']:>8} {factor_s:>9.2f} {schur_s:>8.2f} {rest_per_nlogn[-1]:>17.3f}"
         )
+    print(
+        f"growth of CPU/(n ln n), {sizes[0]} -> {sizes[-1]}: {per_nlogn[-1] / per_nlogn[0]:.2f}x in all, "
+        f"{rest_per_nlogn[-1] / rest_per_nlogn[0]:.2f}x without the factorisation and the Schur complement "
+        "(the Schur complement costs one solve per integer unknown, two per singularity)"
+    )
 
 
 def main() -> None:

@@ -7,6 +7,8 @@ fixes the batch of free unknowns closest to an integer and re-solves the rest ex
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -21,6 +23,8 @@ MAX_SCHUR_UNKNOWNS = 1200
 #: right-hand sides per solve when forming the Schur complement: narrow blocks stay in cache
 #: (measured on the 80k-face body: 16–25 columns 1.9–2.0 s of solves, 200 columns 3.0–3.5 s)
 BLOCK_COLUMNS = 24
+#: cone moves solved together in the flip repair (one solve with this many right-hand sides)
+TRIAL_BATCH = 4
 
 
 def reduce_system(S: sp.csr_matrix, M: sp.csr_matrix, r: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -40,7 +44,10 @@ def solve_rounded(
 ) -> tuple[np.ndarray, "callable", Factor, dict]:
     """Minimise with the unknowns from ``n_y`` on integer; returns z, ``resolve``, the K_yy factor, a report.
 
-    ``resolve(w)`` gives z for other integer values w (one solve with the same factor).
+    ``resolve(w)`` gives z for other integer values w (one solve with the same factor; a
+    matrix w, one set of values per column, gives one z per column). The report carries the
+    seconds of the factorisation and of the Schur complement (one solve per integer unknown:
+    the part of the cost that grows with the number of singularities).
 
     ``preset`` maps integer-unknown positions (counted from ``n_y``) to fixed values (gauge pins).
     Least squares shrinks a non-integrable target (its curl is projected away), so with
@@ -50,12 +57,13 @@ def solve_rounded(
     """
     n_z = K.shape[0]
     Kyy = K[:n_y, :n_y]
+    started = time.perf_counter()
     factor = Factor(Kyy)
+    n_w = n_z - n_y
+    report = {"integer_unknowns": int(n_w), "rounding_rounds": 0, "size_correction": 1.0, "factor_seconds": round(time.perf_counter() - started, 4)}
     check_time()
     by, bw = rhs[:n_y], rhs[n_y:]
     y0 = factor.solve(by)
-    n_w = n_z - n_y
-    report = {"integer_unknowns": int(n_w), "rounding_rounds": 0, "size_correction": 1.0}
     if n_w == 0:
         if size_of is not None and target_size:
             lam = _size_correction(size_of(y0), target_size)
@@ -65,7 +73,9 @@ def solve_rounded(
     Kyw = K[:n_y, n_y:].tocsc()
 
     def resolve(w_new: np.ndarray) -> np.ndarray:
-        return np.concatenate([factor.solve(by - Kyw @ w_new), w_new])
+        """z for integer values ``w_new``: a vector, or a matrix with one set of values per column."""
+        b = by - Kyw @ w_new if w_new.ndim == 1 else by[:, None] - Kyw @ w_new
+        return np.concatenate([factor.solve(b), w_new])
 
     if n_w > MAX_SCHUR_UNKNOWNS:
         zc = Factor(K).solve(rhs)
@@ -77,13 +87,14 @@ def solve_rounded(
         report["rounding"] = "all_at_once"
         return resolve(w), resolve, factor, report
     report["rounding"] = "greedy"
-    Kww = K[n_y:, n_y:].toarray()
-    schur = Kww.copy()
+    started = time.perf_counter()
+    schur = K[n_y:, n_y:].toarray()
     for start in range(0, n_w, BLOCK_COLUMNS):
         block = Kyw[:, start : start + BLOCK_COLUMNS].toarray(order="C")
         schur[:, start : start + BLOCK_COLUMNS] -= Kyw.T @ factor.solve(block)
         check_time()
     schur = 0.5 * (schur + schur.T)
+    report["schur_seconds"] = round(time.perf_counter() - started, 4)
     g = bw - Kyw.T @ y0
     if size_of is not None and target_size:
         diag = 1e-12 * max(np.abs(np.diag(schur)).max(), 1e-300) * np.eye(n_w)
@@ -113,14 +124,18 @@ def solve_rounded(
     return resolve(w), resolve, factor, report
 
 
-def repair_flips(z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: dict[int, int], candidate_moves, max_trials: int = 48) -> tuple[np.ndarray, int]:
+def repair_flips(
+    z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: dict[int, int], candidate_moves, max_trials: int = 48, batch: int = TRIAL_BATCH
+) -> tuple[np.ndarray, int]:
     """Move cones of flipped triangles by one grid unit where that lowers the number of flips.
 
     Greedy rounding ignores geometry, so two or three cones of one triangle can land on integer
     points that fold it. ``flipped_faces(z)`` lists flipped faces; ``candidate_moves(z, faces)``
     lists (cone vertex, unit move) pairs, most promising first; ``cone_slots[v]`` is the
-    position of cone v's (s,t) among the integer unknowns. Each trial is one solve with the
-    existing factor, at most ``max_trials``. Returns z and the number of moves kept.
+    position of cone v's (s,t) among the integer unknowns. Moves are tried in that order and
+    the first that lowers the number of flips is kept; at most ``max_trials`` tries. The next
+    ``batch`` moves are solved together, ahead of need (one multi-column solve with the existing
+    factor costs far less per move than one solve each). Returns z and the number of moves kept.
     """
     flipped = flipped_faces(z)
     kept = trials = 0
@@ -129,20 +144,28 @@ def repair_flips(z: np.ndarray, n_y: int, resolve, flipped_faces, cone_slots: di
         candidates = [cm for cm in candidate_moves(z, flipped) if cm not in tried]
         if not candidates:
             break
-        for c, move in candidates:
-            if trials >= max_trials:
+        improved = False
+        for start in range(0, len(candidates), batch):
+            chunk = candidates[start : start + min(batch, max_trials - trials)]
+            if not chunk:
                 break
-            tried.add((c, move))
-            w = z[n_y:].copy()
-            w[cone_slots[c] : cone_slots[c] + 2] += move
-            trial = resolve(w)
-            trials += 1
-            now = flipped_faces(trial)
-            if len(now) < len(flipped):
-                z, flipped = trial, now
+            W = np.repeat(z[n_y:, None], len(chunk), axis=1)
+            for k, (c, move) in enumerate(chunk):
+                W[cone_slots[c] : cone_slots[c] + 2, k] += move
+            Z = resolve(W)
+            for k, cm in enumerate(chunk):
+                tried.add(cm)
+                trials += 1
+                now = flipped_faces(Z[:, k])
+                if len(now) < len(flipped):
+                    z, flipped, improved = np.ascontiguousarray(Z[:, k]), now, True
+                    break
+            if improved:
                 kept += 1
                 tried.clear()
                 break
+        if not improved:
+            break
     return z, kept
 
 
