@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from core.curvature import curvature_field
 from core.field import FrameField, save_json
@@ -15,6 +16,7 @@ from core.quadrangulate import quadrangulate
 from core.quadrangulate.energy import signed_uv_areas
 from core.quadrangulate.jacobian import rotation_powers
 from core.quadrangulate.parametrize import parametrize
+from core.quadrangulate.rounding import repair_flips, solve_rounded
 from core.quality import hausdorff
 from core.remesh import isotropic_remesh
 from meshes import cube, grid, sphere, torus
@@ -261,3 +263,27 @@ def test_cli_curvature_method(tmp_path):
     assert proc.returncode == 0, proc.stderr
     faces = [line.split() for line in (tmp_path / "q.obj").read_text().splitlines() if line.startswith("f ")]
     assert 640 <= len(faces) <= 960 and all(len(f) == 5 for f in faces)
+
+
+def test_flip_repair_keeps_the_same_moves_whatever_the_batch():
+    """Solving the next moves together must not change which moves are kept, and a kept move lowers the flips."""
+    rng = np.random.default_rng(3)
+    n_y, n_w = 30, 8
+    A = rng.normal(size=(n_y + n_w, n_y + n_w))
+    K = sp.csr_matrix(A @ A.T + (n_y + n_w) * np.eye(n_y + n_w))
+    rhs = rng.normal(size=n_y + n_w) * 20
+    z0, resolve, _, _ = solve_rounded(K, rhs, n_y)
+    cone_slots = {10: 0, 11: 2, 12: 4, 13: 6}
+    goal = z0[n_y:] + rng.integers(-2, 3, size=n_w)
+
+    def flipped_faces(z):  # one "flipped face" per grid unit away from the goal, so moves can help
+        return np.arange(int(np.abs(z[n_y:] - goal).sum()))
+
+    def candidate_moves(z, faces):
+        return [(c, m) for c in cone_slots for m in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+
+    results = [repair_flips(z0, n_y, resolve, flipped_faces, cone_slots, candidate_moves, max_trials=40, batch=b) for b in (1, 3, 4, 16)]
+    for z, kept in results:
+        np.testing.assert_allclose(z, results[0][0], atol=1e-9)
+        assert kept == results[0][1] > 0
+    assert len(flipped_faces(results[0][0])) == len(flipped_faces(z0)) - results[0][1]
