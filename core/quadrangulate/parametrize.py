@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from core.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
 from core.field import FrameField
@@ -144,6 +145,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     uv = _corner_uv(system, z)
     flips = energy.signed_uv_areas(uv) <= 0
     report["flipped_before_stiffening"] = int(flips.sum())
+    stiffened = sp.csr_matrix(K.shape)
     for _ in range(FLIP_ROUNDS):
         if not flips.any():
             break
@@ -151,9 +153,9 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
         extra = (FLIP_WEIGHT - 1.0) * weight[fl]
         weight[fl] *= FLIP_WEIGHT
         dK, drhs = reduce_system(system.S, *energy.wedge_normal_equations(grads[fl], area[fl], system.wedge_of_corner[fl], n_wedges, target[fl], extra, align[fl]))
-        K, rhs = (K + dK).tocsr(), rhs + drhs
+        stiffened, rhs = (stiffened + dK).tocsr(), rhs + drhs
         # the same size correction as the rounded solution (it is linear in the right-hand side)
-        z2 = solve_perturbed(factor, K, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
+        z2 = solve_perturbed(factor, K, stiffened, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
         uv2 = _corner_uv(system, z2)
         flips2 = energy.signed_uv_areas(uv2) <= 0
         if flips2.sum() >= flips.sum():

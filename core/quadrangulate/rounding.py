@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from core.cholesky import Factor
 
@@ -20,9 +19,6 @@ BATCH_FRACTION = 0.125
 #: above this many integer unknowns the dense Schur complement is too big (memory n², n solves):
 #: they are then rounded all at once from the continuous solution of the full system
 MAX_SCHUR_UNKNOWNS = 1200
-#: right-hand sides per solve when forming the Schur complement: narrow blocks stay in cache
-#: (measured on the 80k-face body: 16–25 columns 1.9–2.0 s of solves, 200 columns 3.0–3.5 s)
-BLOCK_COLUMNS = 24
 #: cone moves solved together in the flip repair (one solve with this many right-hand sides)
 TRIAL_BATCH = 4
 
@@ -88,11 +84,7 @@ def solve_rounded(
         return resolve(w), resolve, factor, report
     report["rounding"] = "greedy"
     started = time.perf_counter()
-    schur = K[n_y:, n_y:].toarray()
-    for start in range(0, n_w, BLOCK_COLUMNS):
-        block = Kyw[:, start : start + BLOCK_COLUMNS].toarray(order="C")
-        schur[:, start : start + BLOCK_COLUMNS] -= Kyw.T @ factor.solve(block)
-        check_time()
+    schur = K[n_y:, n_y:].toarray() - factor.inverse_form(Kyw, check_time)
     schur = 0.5 * (schur + schur.T)
     report["schur_seconds"] = round(time.perf_counter() - started, 4)
     g = bw - Kyw.T @ y0
@@ -176,14 +168,22 @@ def _size_correction(size: float, target: float) -> float:
     return float(np.sqrt(target / size))
 
 
-def solve_perturbed(factor: Factor, K: sp.csr_matrix, rhs: np.ndarray, n_y: int, w: np.ndarray, maxiter: int = 60) -> np.ndarray:
-    """Continuous unknowns for a locally changed K (stiffened faces), integer ones fixed.
+def solve_perturbed(factor: Factor, K: sp.csr_matrix, dK: sp.csr_matrix, rhs: np.ndarray, n_y: int, w: np.ndarray) -> np.ndarray:
+    """Continuous unknowns of K + dK (a few stiffened faces), integer ones fixed at w; ``factor`` is K_yy's.
 
-    Conjugate gradients preconditioned by the factor of the unchanged K_yy: a local change
-    needs a few iterations, far cheaper than a new factorisation.
+    dK touches few rows R, so (K_yy + dK_RR)⁻¹ follows from the factor exactly (Woodbury, in
+    the form that needs no inverse of dK_RR): x = x₀ − K_yy⁻¹ E (C (I + G C)⁻¹ x₀[R]) with
+    x₀ = K_yy⁻¹ b, C = dK_RR, G = (K_yy⁻¹)_RR from the factor's sparse forward substitutions and
+    E scattering into R: two solves, against one per iteration of an iterative solver.
     """
-    A = K[:n_y, :n_y].tocsr()
-    b = rhs[:n_y] - K[:n_y, n_y:] @ w
-    precondition = spla.LinearOperator(A.shape, matvec=factor.solve, dtype=np.float64)
-    y, _ = spla.cg(A, b, x0=factor.solve(b), M=precondition, rtol=1e-10, maxiter=maxiter)
-    return np.concatenate([y, w])
+    b = rhs[:n_y] - (K[:n_y, n_y:] + dK[:n_y, n_y:]) @ w
+    x = factor.solve(b)
+    local = sp.csr_matrix(dK[:n_y, :n_y])
+    rows = np.unique(local.nonzero()[0])
+    if len(rows):
+        C = local[rows][:, rows].toarray()
+        G = factor.inverse_form(sp.csc_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(n_y, len(rows))))
+        correction = np.zeros(n_y)
+        correction[rows] = C @ np.linalg.solve(np.eye(len(rows)) + G @ C, x[rows])
+        x = x - factor.solve(correction)
+    return np.concatenate([x, w])

@@ -1,0 +1,67 @@
+"""core.cholesky.Factor: solves, the quadratic form Bᵀ A⁻¹ B, and the Woodbury update built on it."""
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from core.cholesky import INVERSE_FORM_BLOCK, Factor
+from core.quadrangulate.rounding import solve_perturbed
+
+
+def grid_laplacian(n: int) -> sp.csr_matrix:
+    """Graph Laplacian of an n × n grid: positive semidefinite, constants in its null space."""
+    path = sp.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tolil()
+    path[0, 0] = path[-1, -1] = 1
+    eye = sp.identity(n)
+    return (sp.kron(path, eye) + sp.kron(eye, path)).tocsr()
+
+
+@pytest.fixture
+def spd():
+    rng = np.random.default_rng(0)
+    L = grid_laplacian(20)
+    return (L + sp.diags(rng.uniform(0.1, 1.0, L.shape[0]))).tocsr()
+
+
+def test_solves_match_a_dense_solve(spd):
+    rng = np.random.default_rng(1)
+    factor = Factor(spd)
+    b = rng.normal(size=spd.shape[0])
+    np.testing.assert_allclose(factor.solve(b), np.linalg.solve(spd.toarray(), b), rtol=1e-7, atol=1e-9)  # the factor is of A + 1e-10·mean(diag)·I
+    B = rng.normal(size=(spd.shape[0], 5))
+    np.testing.assert_allclose(factor.solve(B), np.linalg.solve(spd.toarray(), B), rtol=1e-7, atol=1e-9)  # the factor is of A + 1e-10·mean(diag)·I
+
+
+def test_a_semidefinite_matrix_is_solved_up_to_its_null_space():
+    L = grid_laplacian(15)
+    b = np.random.default_rng(2).normal(size=L.shape[0])
+    b -= b.mean()  # in the range of L
+    x = Factor(L).solve(b)
+    assert np.abs(L @ x - b).max() < 1e-6 * np.abs(b).max()
+
+
+def test_inverse_form_is_bt_ainv_b_across_several_blocks(spd):
+    rng = np.random.default_rng(3)
+    n = spd.shape[0]
+    m = 2 * INVERSE_FORM_BLOCK + 5  # three blocks, the last one short
+    B = sp.random(n, m, density=0.02, random_state=4, format="csc") + sp.csc_matrix((np.ones(m), (rng.integers(0, n, m), np.arange(m))), shape=(n, m))
+    expected = B.T.toarray() @ np.linalg.solve(spd.toarray(), B.toarray())
+    got = Factor(spd).inverse_form(B)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    np.testing.assert_array_equal(got, got.T)
+
+
+def test_woodbury_update_matches_solving_the_changed_system(spd):
+    """solve_perturbed: continuous unknowns of K + dK with a local dK, from K's factor only."""
+    rng = np.random.default_rng(5)
+    n_y = spd.shape[0] - 6
+    K = spd
+    rows = rng.choice(n_y, 9, replace=False)
+    local = rng.normal(size=(9, 9))
+    dK = sp.csr_matrix(((local @ local.T).ravel(), (np.repeat(rows, 9), np.tile(rows, 9))), shape=K.shape)
+    rhs = rng.normal(size=K.shape[0])
+    w = rng.integers(-3, 4, size=6).astype(float)
+    z = solve_perturbed(Factor(K[:n_y, :n_y]), K, dK, rhs, n_y, w)
+    A = (K + dK).toarray()
+    y = np.linalg.solve(A[:n_y, :n_y], rhs[:n_y] - A[:n_y, n_y:] @ w)
+    np.testing.assert_allclose(z[:n_y], y, rtol=1e-8, atol=1e-9)
+    np.testing.assert_array_equal(z[n_y:], w)
