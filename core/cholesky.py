@@ -86,7 +86,6 @@ class Factor:
         if self._parent is None:
             self._parent = kernels.elimination_tree(self._Lp, self._Li, self.n)
         Bperm = sp.csc_matrix(B)[self._perm].tocsc()
-        Bperm.sort_indices()
         Bp, Bi, Bx = Bperm.indptr, Bperm.indices, Bperm.data.astype(np.float64)
         mark = np.full(self.n, -1, np.int64)
         starts = list(range(0, m, INVERSE_FORM_BLOCK))
@@ -97,19 +96,20 @@ class Factor:
             if k not in work:
                 work[k] = np.zeros((self.n, k))
             rows = kernels.reach(self._parent, Bp, Bi, first, first + k, mark, b)
-            Z = kernels.forward_on_rows(self._Lp, self._Li, self._Lx, Bp, Bi, Bx, first, rows, work[k])
-            Z *= np.sqrt(self._Dinv[rows])[:, None]
             rows_of.append(rows)
-            z_of.append(Z)
+            z_of.append(kernels.forward_on_rows(self._Lp, self._Li, self._Lx, Bp, Bi, Bx, first, rows, work[k]))
             after_block()
         position = np.full(self.n, -1, np.int64)
         for a, first_a in enumerate(starts):
             position[rows_of[a]] = np.arange(len(rows_of[a]))
+            scaled = z_of[a] * self._Dinv[rows_of[a]][:, None]  # D⁻¹ on one side: pivots need not be positive
             sa = slice(first_a, first_a + z_of[a].shape[1])
             for b in range(a + 1):
                 pos = position[rows_of[b]]
                 common = np.nonzero(pos >= 0)[0]
-                block = z_of[a][pos[common]].T @ z_of[b][common]
+                block = scaled[pos[common]].T @ z_of[b][common]
+                if b == a:
+                    block = 0.5 * (block + block.T)
                 sb = slice(starts[b], starts[b] + z_of[b].shape[1])
                 out[sa, sb] = block
                 out[sb, sa] = block.T
