@@ -25,8 +25,10 @@ from core.quadrangulate.seamless import build_system
 MIN_EXPECTED_QUADS = 0.25
 #: a crease gets an iso-line when the field is this close to its direction on both sides
 CREASE_ALIGN_DEG = 15.0
-#: re-solves with flipped triangles stiffened, and the stiffening factor per round
-FLIP_ROUNDS = 1
+#: re-solves with flipped triangles stiffened (each an exact low-rank update of the factor; they
+#: stop when a round lowers the flips no further), and the stiffening factor per round
+#: (corpus: 4 rounds against 1 cut flips 16 → 4 on the 200k body, 16 → 12 on the 10k body)
+FLIP_ROUNDS = 4
 FLIP_WEIGHT = 10.0
 #: weight of alignment against size errors in the energy (see energy.wedge_normal_equations)
 ALIGN_WEIGHT = 64.0
