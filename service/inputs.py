@@ -5,7 +5,7 @@ import json
 import math
 from typing import Literal
 
-from fastapi import File, Form, Query, UploadFile
+from fastapi import Depends, File, Form, Query, UploadFile
 
 from core.field import FrameField
 from core.mesh import TriMesh, detect_format, load
@@ -30,6 +30,17 @@ class Upload:
         self.file, self.field, self.mesh_format = file, field, mesh_format
 
 
+class Orientation:
+    """FastAPI dependency: the query parameters that orient a mesh for method=learned."""
+
+    def __init__(
+        self,
+        up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
+        forward: str | None = Query(None, max_length=100, description=FORWARD_DESCRIPTION),
+    ):
+        self.up, self.forward = up, forward
+
+
 class QuadOptions:
     """FastAPI dependency: query parameters of the quadrangulation."""
 
@@ -38,22 +49,22 @@ class QuadOptions:
         method: Method | None = Query(None, description="field method when no field is uploaded (default: the server's)"),
         target_faces: int | None = Query(None, ge=1, le=100_000_000, description="approximate number of quads wanted"),
         scale: float | None = Query(None, gt=0, description="global edge-length factor applied to the field's sizes"),
-        up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
-        forward: str | None = Query(None, max_length=100, description=FORWARD_DESCRIPTION),
+        orientation: Orientation = Depends(),
     ):
-        self.method, self.target_faces, self.scale, self.up, self.forward = method, target_faces, scale, up, forward
+        self.method, self.target_faces, self.scale = method, target_faces, scale
+        self.up, self.forward = orientation.up, orientation.forward
 
 
 class FieldOptions:
-    """FastAPI dependency: the query parameter of the field endpoint."""
+    """FastAPI dependency: the query parameters of the field endpoint."""
 
     def __init__(
         self,
         method: Method | None = Query(None, description="field method (default: the server's)"),
-        up: str | None = Query(None, max_length=100, description=UP_DESCRIPTION),
-        forward: str | None = Query(None, max_length=100, description=FORWARD_DESCRIPTION),
+        orientation: Orientation = Depends(),
     ):
-        self.method, self.target_faces, self.scale, self.up, self.forward = method, None, None, up, forward
+        self.method, self.target_faces, self.scale = method, None, None
+        self.up, self.forward = orientation.up, orientation.forward
 
 
 def parse_direction(name: str, text: str | None) -> list[float] | None:
