@@ -196,7 +196,7 @@ def scaling(sizes: list[int]) -> None:
     print(
         f"growth of CPU/(n ln n), {sizes[0]} -> {sizes[-1]}: {per_nlogn[-1] / per_nlogn[0]:.2f}x in all, "
         f"{rest_per_nlogn[-1] / rest_per_nlogn[0]:.2f}x without the factorisation and the Schur complement "
-        "(the Schur complement costs one solve per integer unknown, two per singularity)"
+        "(the Schur complement has a column per integer unknown, two per singularity)"
     )
 
 

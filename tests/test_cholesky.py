@@ -26,9 +26,10 @@ def test_solves_match_a_dense_solve(spd):
     rng = np.random.default_rng(1)
     factor = Factor(spd)
     b = rng.normal(size=spd.shape[0])
-    np.testing.assert_allclose(factor.solve(b), np.linalg.solve(spd.toarray(), b), rtol=1e-7, atol=1e-9)  # the factor is of A + 1e-10·mean(diag)·I
     B = rng.normal(size=(spd.shape[0], 5))
-    np.testing.assert_allclose(factor.solve(B), np.linalg.solve(spd.toarray(), B), rtol=1e-7, atol=1e-9)  # the factor is of A + 1e-10·mean(diag)·I
+    # rtol 1e-7, not 1e-9: the factor is of A + 1e-10·mean(diag)·I
+    np.testing.assert_allclose(factor.solve(b), np.linalg.solve(spd.toarray(), b), rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(factor.solve(B), np.linalg.solve(spd.toarray(), B), rtol=1e-7, atol=1e-9)
 
 
 def test_a_semidefinite_matrix_is_solved_up_to_its_null_space():

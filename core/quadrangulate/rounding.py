@@ -16,7 +16,7 @@ from core.cholesky import Factor
 
 #: share of the still-free integer unknowns rounded per round
 BATCH_FRACTION = 0.125
-#: above this many integer unknowns the dense Schur complement is too big (memory n², n solves):
+#: above this many integer unknowns the dense Schur complement is too big (memory n², n columns):
 #: they are then rounded all at once from the continuous solution of the full system
 MAX_SCHUR_UNKNOWNS = 1200
 #: cone moves solved together in the flip repair (one solve with this many right-hand sides)
@@ -42,8 +42,9 @@ def solve_rounded(
 
     ``resolve(w)`` gives z for other integer values w (one solve with the same factor; a
     matrix w, one set of values per column, gives one z per column). The report carries the
-    seconds of the factorisation and of the Schur complement (one solve per integer unknown:
-    the part of the cost that grows with the number of singularities).
+    seconds of the factorisation and of the Schur complement (one column per integer unknown,
+    from the factor's sparse forward substitutions: the part of the cost that grows with the
+    number of singularities).
 
     ``preset`` maps integer-unknown positions (counted from ``n_y``) to fixed values (gauge pins).
     Least squares shrinks a non-integrable target (its curl is projected away), so with
