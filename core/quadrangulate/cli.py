@@ -1,4 +1,5 @@
-"""`quadfield quad IN -o OUT.obj [--field F.json | --method curvature|learned] [--target-faces N | --scale S]`."""
+"""`quadfield quad IN -o OUT.obj [--field F.json | --method curvature|learned] [--target-faces N | --scale S]`
+and `quadfield score QUADS.obj --expert EXPERT.obj` (layout score, JSON)."""
 from __future__ import annotations
 
 import argparse
@@ -23,6 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=float, default=None, help="seconds allowed per stage")
     p.add_argument("--report", default=None, help="write the quadrangulation report (JSON) here")
     p.set_defaults(func=_cmd_quad)
+
+    p = sub.add_parser("score", help="layout score of a quad mesh against the expert's quad mesh of the same surface (JSON)")
+    p.add_argument("input", help="quad mesh to score (OBJ with quads)")
+    p.add_argument("--expert", required=True, help="the expert's quad mesh (OBJ with quads), same units and pose")
+    p.add_argument("--expert-group", default=None, help="OBJ group of the expert mesh to use (e.g. body)")
+    p.set_defaults(func=_cmd_score)
 
 
 def _cmd_quad(args) -> int:
@@ -50,4 +57,20 @@ def _cmd_quad(args) -> int:
         f"{len(result.report['singularities'])} singularities, {result.report['flipped_triangles']} flipped triangles, "
         f"closed={checks['closed']} manifold={checks['manifold_edges']} -> {args.output}"
     )
+    return 0
+
+
+def _read_quads(path: str, group: str | None = None):
+    from core.mesh import read_obj_polygons
+    from core.quadmesh import polygons_to_quads
+
+    vertices, polygons, _ = read_obj_polygons(path, groups={group} if group else None)
+    return polygons_to_quads(vertices, polygons)
+
+
+def _cmd_score(args) -> int:
+    from core.quadrangulate.layout_score import layout_score
+
+    score = layout_score(*_read_quads(args.input), *_read_quads(args.expert, args.expert_group))
+    print(json.dumps(score.to_json(), indent=2))
     return 0
