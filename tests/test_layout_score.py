@@ -9,7 +9,7 @@ import pytest
 from core.quadmesh import write_obj
 from core.quadrangulate.layout_score import layout_score, median_edge_length
 from core.subdivide import catmull_clark
-from meshes import MAKEHUMAN, body_q, cube, grid
+from meshes import MAKEHUMAN, body_q, cube, grid, torus
 
 
 def _rotated_in_plane(V: np.ndarray, degrees: float) -> np.ndarray:
@@ -118,3 +118,41 @@ def test_cli_missing_file_is_one_line_and_exit_2(tmp_path):
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "missing.obj" in proc.stderr
     assert proc.stdout == ""
+
+
+def _torus_sample_with_q(path, n_major: int, n_minor: int) -> None:
+    """A triangulated torus with its GT from, and its expert Q = a coarser quad torus."""
+    from core.gt import gt_field
+
+    qv, qf = torus(16, 8, quads=True)
+    tv, tf = torus(n_major, n_minor)
+    ff = gt_field(tv, tf, qv, qf)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, tri_vertices=tv.astype(np.float32), tri_faces=tf.astype(np.int32),
+             gt_u=ff.u.astype(np.float32), gt_v=ff.v.astype(np.float32),
+             quad_vertices=qv.astype(np.float32), quad_faces=qf.astype(np.int32), subject="test-s0000")
+
+
+def test_evaluate_scores_the_layout_of_each_method_where_samples_store_q(tmp_path):
+    from training.evaluate import evaluate
+
+    _torus_sample_with_q(tmp_path / "ds" / "test" / "a.npz", 40, 20)
+    (tmp_path / "ds" / "manifest.json").write_text(json.dumps({"splits": {"test": ["test/a.npz"]}}))
+    upright = evaluate(None, tmp_path / "ds", "test", tmp_path / "a", threads=1)
+    for method in ("learned", "curvature"):
+        lay = upright["summary"][method]["layout"]
+        assert lay["samples"] == 1 and lay["failed"] == 0
+        assert set(lay["mean"]) == set(upright["per_sample"][0][method]["layout"])
+    curv = upright["summary"]["curvature"]["layout"]["mean"]
+    # the torus's expert grid follows its principal directions, as the curvature field does
+    assert curv["edge_flow"]["median_deg"] < 5.0 and 0.5 < curv["quad_ratio"] < 2.0
+    assert curv["singularities"][0]["recall"] is None  # the expert torus has no irregular vertex
+    assert curv["hausdorff_rel"] < 0.05
+    assert "Layout against the expert's quad mesh" in upright["markdown"]
+    # turned samples turn their Q too: the geometric baseline's layout scores stay
+    turned = evaluate(None, tmp_path / "ds", "test", tmp_path / "b", threads=1, tilt_deg=30.0, yaw_deg=90.0)
+    t = turned["summary"]["curvature"]["layout"]["mean"]
+    assert t["edge_flow"]["median_deg"] == pytest.approx(curv["edge_flow"]["median_deg"], abs=1.0)
+    assert t["hausdorff_rel"] == pytest.approx(curv["hausdorff_rel"], abs=0.01)
+    plain = evaluate(None, tmp_path / "ds", "test", tmp_path / "c", threads=1, layout=False)
+    assert "layout" not in plain["summary"]["curvature"]

@@ -3,20 +3,24 @@
 Both fields are computed on the same faces of every sample of a split (the learned
 one through :func:`core.infer.learned_field`, the path users take) and compared to
 the sample's ground truth with :func:`core.field.matched_errors`; errors are pooled
-over all faces. Writes metrics.json, metrics.md and angle_cdf.png (paper Fig. 10).
+over all faces. Where the samples store the expert's quad mesh Q, each field is also
+quadrangulated and the quad mesh scored against Q (:mod:`core.quadrangulate.layout_score`),
+since the layout is what users see. Writes metrics.json, metrics.md and angle_cdf.png
+(paper Fig. 10).
 """
 from __future__ import annotations
 
 import json
 import time
+from numbers import Real
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from core.field import matched_errors, summarize_errors
+from core.field import FrameField, matched_errors, summarize_errors
 from core.infer import DEFAULT_CHECKPOINT, SMOOTHING_PASSES, learned_field, load_checkpoint
-from core.mesh import TriMesh
+from core.mesh import MeshError, TriMesh
 from core.rotation import axis_rotation
 from training.samples import manifest_hash, split_files
 
@@ -28,27 +32,69 @@ PAPER_ROWS = {
 METHODS = ("learned", "curvature")
 
 
-def _load(path: Path) -> tuple[TriMesh, np.ndarray, np.ndarray]:
+def _load(path: Path) -> tuple[TriMesh, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """The sample's mesh, GT (u, v) and, where it stores it, the expert's quad mesh Q."""
     with np.load(path, allow_pickle=False) as z:
         mesh = TriMesh(np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64))
-        return mesh, np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64)
+        expert = None
+        if "quad_vertices" in z.files and "quad_faces" in z.files:
+            expert = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
+        return mesh, np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64), expert
+
+
+def tilt_rotation(degrees: float, seed: int, yaw: float = 0.0) -> np.ndarray:
+    """(3,3): ``yaw`` degrees about y (the heading), then ``degrees`` away from y-up about a
+    random horizontal axis drawn from ``seed``."""
+    phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    return axis_rotation(np.array([np.cos(phi), 0.0, np.sin(phi)]), np.radians(degrees)) @ axis_rotation(np.array([0.0, 1.0, 0.0]), np.radians(yaw))
 
 
 def tilted(mesh: TriMesh, gu: np.ndarray, gv: np.ndarray, degrees: float, seed: int,
            yaw: float = 0.0) -> tuple[TriMesh, np.ndarray, np.ndarray]:
-    """The sample turned ``yaw`` degrees about y (its heading), then ``degrees`` away from y-up
-    about a random horizontal axis; the GT turns with it."""
-    phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
-    R = axis_rotation(np.array([np.cos(phi), 0.0, np.sin(phi)]), np.radians(degrees)) @ axis_rotation(np.array([0.0, 1.0, 0.0]), np.radians(yaw))
+    """The sample turned by :func:`tilt_rotation`; the GT turns with it."""
+    R = tilt_rotation(degrees, seed, yaw)
     return TriMesh(mesh.vertices @ R.T, mesh.faces), gu @ R.T, gv @ R.T
+
+
+def layout_faces(mesh: TriMesh, expert_quads: int) -> int:
+    """Quads asked of the quadrangulator when scoring a layout: the expert's count, but at most
+    one quad per two triangles (finer than that the triangle mesh cannot carry the layout)."""
+    return min(expert_quads, mesh.num_faces // 2)
+
+
+def score_layout(mesh: TriMesh, ff: FrameField, expert: tuple[np.ndarray, np.ndarray]) -> dict:
+    """Layout score (JSON) of the quad mesh of ``mesh`` along ``ff`` against the expert's quads;
+    ``{"error": ...}`` where the quadrangulation fails, so a split is scored to its end."""
+    from core.quadrangulate import quadrangulate
+    from core.quadrangulate.layout_score import layout_score
+
+    try:
+        result = quadrangulate(mesh, ff, target_faces=layout_faces(mesh, len(expert[1])))
+    except MeshError as exc:
+        return {"error": f"[{exc.code}] {exc.detail}"}
+    return layout_score(result.vertices, result.quads, *expert).to_json()
+
+
+def mean_json(rows: list) -> dict | list | float | None:
+    """Leaf-wise mean of same-shaped JSON values (dicts by key, a missing key counting 0; lists by
+    position; None left out, all None gives None)."""
+    first = rows[0]
+    if isinstance(first, dict):
+        keys = dict.fromkeys(k for r in rows for k in r)
+        return {k: mean_json([r.get(k, 0) for r in rows]) for k in keys}
+    if isinstance(first, list):
+        return [mean_json(list(col)) for col in zip(*rows)]
+    values = [float(r) for r in rows if isinstance(r, Real)]
+    return float(np.mean(values)) if values else None
 
 
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
-             yaw_deg: float = 0.0, smoothing: bool = True) -> dict:
+             yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True) -> dict:
     """Table-1 metrics; with ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from
     upright / from facing +z (robustness to orientation); ``smoothing=False`` scores the network's
-    raw per-face predictions (the learned field without its smoothing passes)."""
+    raw per-face predictions (the learned field without its smoothing passes). With ``layout``,
+    samples that store Q also get layout scores per method (per sample, and their means)."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     _, meta = load_checkpoint(checkpoint)
@@ -60,12 +106,15 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     if baseline:
         from core.curvature import curvature_field
     pooled: dict[str, dict[str, list]] = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in methods}
+    layouts: dict[str, list[dict]] = {m: [] for m in methods}
     seconds = {m: 0.0 for m in methods}
     per_sample = []
     for k, path in enumerate(files):
-        mesh, gu, gv = _load(path)
+        mesh, gu, gv, expert = _load(path)
         if tilt_deg or yaw_deg:
             mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k, yaw=yaw_deg)
+            if expert is not None:
+                expert = expert[0] @ tilt_rotation(tilt_deg, seed=k, yaw=yaw_deg).T, expert[1]
         row = {"sample": path.name, "faces": mesh.num_faces}
         for method in methods:
             t = time.perf_counter()
@@ -75,10 +124,17 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
             for k in pooled[method]:
                 pooled[method][k].append(err[k])
             row[method] = summarize_errors(err)
+            if layout and expert is not None:
+                row[method]["layout"] = score_layout(mesh, ff, expert)
+                layouts[method].append(row[method]["layout"])
         per_sample.append(row)
     summary = {m: summarize_errors({k: np.concatenate(v) for k, v in pooled[m].items()}) for m in methods}
     for m in methods:
         summary[m]["seconds_per_mesh"] = seconds[m] / len(files)
+        scored = [s for s in layouts[m] if "error" not in s]
+        if layouts[m]:
+            summary[m]["layout"] = {"samples": len(scored), "failed": len(layouts[m]) - len(scored),
+                                    "mean": mean_json(scored) if scored else None}
     result = {
         "checkpoint": str(checkpoint),
         "checkpoint_manifest_sha256": meta.get("manifest_sha256"),
@@ -123,7 +179,30 @@ def markdown_table(summary: dict, samples: int, faces: int, split: str) -> str:
             f"{s['pct_below_4_35']:.1f}% | {s['pct_below_10_97']:.1f}% | {s['mean_rel_size']:.3f} | {s['mean_abs_size']:.4f} | "
             f"{s['seconds_per_mesh']:.2f} |"
         )
+    scored = {m: s["layout"] for m, s in summary.items() if s.get("layout", {}).get("mean")}
+    if scored:
+        lines += [
+            "",
+            "Layout against the expert's quad mesh (means over the samples scored):",
+            "",
+            "| method | samples (failed) | edge flow (°) mean / median / p90 | recall / precision ≤ 2 edges | ≤ 4 edges "
+            "| density median / p90 | quads / expert's | Hausdorff / diagonal |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for m, lay in scored.items():
+            a = lay["mean"]
+            flow, dens = a["edge_flow"], a["density"]
+            rp = [f"{_fmt(x['recall'])} / {_fmt(x['precision'])}" for x in a["singularities"]]
+            lines.append(
+                f"| {m} | {lay['samples']} ({lay['failed']}) | {flow['mean_deg']:.1f} / {flow['median_deg']:.1f} / {flow['p90_deg']:.1f} | "
+                f"{' | '.join(rp)} | {dens['median_abs_log2']:.2f} / {dens['p90_abs_log2']:.2f} | {a['quad_ratio']:.2f} | "
+                f"{a['hausdorff_rel']:.4f} |"
+            )
     return "\n".join(lines)
+
+
+def _fmt(share: float | None) -> str:
+    return "–" if share is None else f"{share:.2f}"
 
 
 def plot_cdf(angles: dict[str, np.ndarray], path: Path) -> None:
