@@ -17,6 +17,8 @@ import numpy as np
 from core.mesh import FaceFrames, MeshError
 
 SCHEMA = "quadfield.frame_field/1"
+#: |sin| of the angle between u and v below which a frame counts as parallel (about 0.06°)
+PARALLEL_SINE = 1e-3
 
 
 @dataclass
@@ -71,30 +73,80 @@ class FrameField:
 
     @classmethod
     def from_json(cls, obj: dict, frames: FaceFrames) -> "FrameField":
-        """Read a field for the mesh whose frames are given; world vectors are authoritative."""
+        """Read a field for the mesh whose frames are given; world vectors are authoritative.
+
+        Every part is checked (types, counts, finite values, non-parallel frames, singularity
+        records), so a field from outside gets ``invalid_field`` or ``field_mismatch`` with a
+        sentence rather than whatever numpy says.
+        """
         if not isinstance(obj, dict):
             raise MeshError("invalid_field", "The frame field must be a JSON object.")
         if obj.get("schema") != SCHEMA:
             raise MeshError("invalid_field", f"The frame field's 'schema' must be '{SCHEMA}'.")
-        try:
-            u = np.asarray(obj["u"], dtype=np.float64)
-            v = np.asarray(obj["v"], dtype=np.float64)
-        except KeyError as exc:
-            raise MeshError("invalid_field", f"The frame field lacks the key {exc}.") from None
-        except (TypeError, ValueError):
-            raise MeshError("invalid_field", "The frame field's 'u' and 'v' must be lists of [x, y, z] numbers.") from None
-        if u.ndim != 2 or u.shape[1:] != (3,) or v.shape != u.shape:
-            raise MeshError("invalid_field", "The frame field's 'u' and 'v' must be lists of [x, y, z] numbers of equal length.")
-        if int(obj.get("num_faces", len(u))) != len(u):
-            raise MeshError("invalid_field", f"'num_faces' says {obj.get('num_faces')} but 'u' has {len(u)} rows.")
+        for key in ("u", "v"):
+            if key not in obj:
+                raise MeshError("invalid_field", f"The frame field lacks the key '{key}'.")
+        u, v = _vector_rows(obj["u"], "u"), _vector_rows(obj["v"], "v")
+        if v.shape != u.shape:
+            raise MeshError("invalid_field", f"The frame field's 'u' has {len(u)} rows but 'v' has {len(v)}.")
+        declared = obj.get("num_faces", len(u))
+        if isinstance(declared, bool) or not isinstance(declared, int) or declared != len(u):
+            raise MeshError("invalid_field", f"'num_faces' must be the integer {len(u)} (the rows of 'u'), not {str(declared)[:40]}.")
         if len(u) != len(frames):
             raise MeshError(
                 "field_mismatch",
                 f"The frame field has {len(u)} frames but the mesh has {len(frames)} faces.",
             )
-        if not (np.isfinite(u).all() and np.isfinite(v).all()):
-            raise MeshError("invalid_field", "The frame field contains NaN or infinite values.")
-        return cls.from_world(frames, u, v, obj.get("singularities") or [])
+        result = cls.from_world(frames, u, v, _singularity_records(obj.get("singularities", [])))
+        parallel = result.parallel_frames()
+        if len(parallel):
+            raise MeshError("invalid_field", f"{len(parallel)} frame(s) have u parallel to v or a zero-length vector "
+                                             f"(first at face {int(parallel[0])}); a frame needs two independent directions.")
+        return result
+
+    def parallel_frames(self) -> np.ndarray:
+        """Faces whose (u, v), in the tangent plane, span less than PARALLEL_SINE of a right angle."""
+        lu = np.linalg.norm(self.local_u, axis=1)
+        lv = np.linalg.norm(self.local_v, axis=1)
+        cross = np.abs(self.local_u[:, 0] * self.local_v[:, 1] - self.local_u[:, 1] * self.local_v[:, 0])
+        return np.nonzero(~(cross > PARALLEL_SINE * lu * lv) | (lu == 0) | (lv == 0))[0]
+
+
+def _vector_rows(value, key: str) -> np.ndarray:
+    """A JSON list of [x, y, z] numbers -> (m,3) finite float64, else MeshError."""
+    sentence = f"The frame field's '{key}' must be a list of [x, y, z] numbers"
+    if not isinstance(value, list):
+        raise MeshError("invalid_field", sentence + ".")
+    try:
+        rows = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise MeshError("invalid_field", sentence + ".") from None
+    if rows.ndim != 2 or rows.shape[1] != 3:
+        raise MeshError("invalid_field", sentence + ".")
+    if not np.isfinite(rows).all():
+        raise MeshError("invalid_field", f"The frame field's '{key}' contains NaN or infinite values.")
+    return rows
+
+
+def _singularity_records(value) -> list[dict]:
+    """The optional 'singularities' list: objects with an integer 'vertex' and a numeric 'index'."""
+    if not isinstance(value, list) or not all(
+        isinstance(r, dict) and isinstance(r.get("vertex"), int) and not isinstance(r.get("vertex"), bool)
+        and isinstance(r.get("index"), (int, float)) and not isinstance(r.get("index"), bool) for r in value
+    ):
+        raise MeshError("invalid_field", "The frame field's 'singularities' must be a list of objects with an integer "
+                                         "'vertex' and a numeric 'index'.")
+    return value
+
+
+def parse_json_text(text: bytes | str, what: str) -> object:
+    """JSON text -> object; invalid, non-UTF-8 or absurdly nested text is a MeshError naming ``what``."""
+    try:
+        return json.loads(text)
+    except (ValueError, UnicodeDecodeError):
+        raise MeshError("invalid_field", f"The {what} is not valid JSON.") from None
+    except RecursionError:
+        raise MeshError("invalid_field", f"The {what} is nested too deeply to be a frame field.") from None
 
 
 def save_json(ff: FrameField, path: str | Path) -> None:
@@ -104,11 +156,10 @@ def save_json(ff: FrameField, path: str | Path) -> None:
 def _read_json_file(path: str | Path):
     """Parsed JSON of a field file; a missing or broken file is a MeshError naming it."""
     try:
-        return json.loads(Path(path).read_text())
+        text = Path(path).read_bytes()
     except FileNotFoundError:
         raise MeshError("not_found", f"Field file '{path}' does not exist.") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise MeshError("invalid_field", f"Field file '{path}' is not valid JSON: {exc}.") from None
+    return parse_json_text(text, f"field file '{path}'")
 
 
 def load_json(path: str | Path, frames: FaceFrames) -> FrameField:

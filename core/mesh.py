@@ -13,19 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
+from core.errors import MeshError
+from core.sniff import sniff
+
 SUPPORTED_FORMATS = ("obj", "ply", "stl", "off", "glb", "gltf")
 DEFAULT_MAX_FACES = 2_000_000
+#: largest coordinate magnitude accepted: squared lengths and areas of larger meshes overflow float64
+MAX_COORDINATE = 1e100
 #: zero-area faces are dropped silently only while they are at most this share of all faces
 MAX_DEGENERATE_FRACTION = 0.01
-
-
-class MeshError(ValueError):
-    """A mesh that cannot be used, with a stable ``code`` and a human ``detail`` sentence."""
-
-    def __init__(self, code: str, detail: str):
-        super().__init__(detail)
-        self.code = code
-        self.detail = detail
 
 
 @dataclass
@@ -119,9 +115,10 @@ def load(
     else:
         file_type = detect_format(file_type)
         data = bytes(source)
-    if len(data) == 0 or not data.strip():
-        raise MeshError("empty_file", "The mesh file is empty.")
+    sniffed = sniff(data, file_type, max_faces)
     vertices, faces = _parse(data, file_type)
+    if len(faces) == 0 and sniffed.min_faces:
+        raise MeshError("unparsable", f"Could not parse the {file_type.upper()} file: it declares {sniffed.min_faces} faces but none could be read.")
     return validate(vertices, faces, max_faces=max_faces)
 
 
@@ -132,16 +129,12 @@ def _parse(data: bytes, file_type: str) -> tuple[np.ndarray, np.ndarray]:
         return _parse_obj(data)
     try:
         loaded = trimesh.load(io.BytesIO(data), file_type=file_type, process=False, force="mesh")
-    except Exception as exc:  # trimesh raises many types for broken files
-        raise MeshError("unparsable", f"Could not parse the {file_type.upper()} file: {_short(exc)}.") from None
+    except Exception:  # trimesh raises many types for broken files; their messages name its internals
+        raise MeshError("unparsable", f"Could not parse the {file_type.upper()} file: it is truncated or not a valid "
+                        f"{file_type.upper()} file.") from None
     vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=np.float64)
     faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=np.int64)
     return vertices, faces.reshape(-1, 3) if faces.size else np.zeros((0, 3), np.int64)
-
-
-def _short(exc: Exception) -> str:
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    return text[:200]
 
 
 def _parse_obj(data: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -187,8 +180,9 @@ def read_obj_polygons(
                     poly_groups.append(group)
             elif tag == "g" or tag == "o":
                 group = parts[1] if len(parts) > 1 else "default"
-        except (ValueError, IndexError) as exc:
-            raise MeshError("unparsable", f"Could not parse the OBJ file at line {lineno}: {_short(exc)}.") from None
+        except (ValueError, IndexError):
+            raise MeshError("unparsable", f"Could not parse the OBJ file at line {lineno}: '{line.strip()[:60]}' is not a "
+                            f"valid '{tag}' line.") from None
     return np.asarray(verts, dtype=np.float64).reshape(-1, 3), polys, poly_groups
 
 
@@ -230,9 +224,13 @@ def validate(
     if not np.isfinite(vertices).all():
         bad = int((~np.isfinite(vertices)).any(axis=1).sum())
         raise MeshError("non_finite", f"{bad} vertex coordinate(s) are NaN or infinite.")
+    extent = float(np.abs(vertices).max())
+    if extent > MAX_COORDINATE or 0 < extent < 1 / MAX_COORDINATE:
+        raise MeshError("coordinates_out_of_range", f"Vertex coordinates reach {extent:.3g} in magnitude; lengths and areas "
+                        f"overflow or underflow outside {1 / MAX_COORDINATE:.0e} to {MAX_COORDINATE:.0e}. Rescale the mesh.")
 
     # merge exact duplicates (STL and some exporters split every corner)
-    extent = float(np.abs(vertices).max()) or 1.0
+    extent = extent or 1.0
     keys = np.round(vertices / (extent * 1e-9)).astype(np.int64)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
@@ -241,9 +239,10 @@ def validate(
 
     # faces that collapsed to an edge or point, and exact zero-area faces
     collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-    frames = face_frames(vertices, faces)
-    scale = max(float(np.linalg.norm(vertices.max(0) - vertices.min(0))), 1e-300)
-    degenerate = collapsed | (frames.area <= scale**2 * 1e-14)
+    unit = vertices / extent  # areas relative to the mesh's size, so tiny and huge meshes are judged alike
+    relative_area = face_frames(unit, faces).area
+    scale = float(np.linalg.norm(unit.max(0) - unit.min(0)))
+    degenerate = collapsed | (relative_area <= scale**2 * 1e-14)
     n_deg = int(degenerate.sum())
     if n_deg:
         if n_deg > MAX_DEGENERATE_FRACTION * len(faces) and n_deg > 2:

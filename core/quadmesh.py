@@ -49,7 +49,7 @@ def irregular_vertices(quads: np.ndarray, num_vertices: int) -> dict[int, np.nda
 
 
 def topology_report(quads: np.ndarray, num_vertices: int) -> dict:
-    """Manifoldness, closedness, orientation consistency and Euler characteristic."""
+    """Manifoldness, closedness, orientation consistency, Euler characteristic and connected pieces."""
     directed = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
     edges, counts = quad_edges(quads)
     _, dcounts = unique_pairs(directed, return_counts=True)
@@ -60,7 +60,23 @@ def topology_report(quads: np.ndarray, num_vertices: int) -> dict:
         "consistently_oriented": bool((dcounts == 1).all()),
         "boundary_edges": int((counts == 1).sum()),
         "euler_characteristic": int(len(used) - len(edges) + len(quads)),
+        "components": face_components(quads, num_vertices)[0],
     }
+
+
+def face_components(faces: np.ndarray, num_vertices: int) -> tuple[int, np.ndarray]:
+    """Vertex-connected pieces of a face list (k, n): (count, piece label 0..count-1 per face)."""
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+
+    faces = np.asarray(faces, np.int64)
+    if len(faces) == 0:
+        return 0, np.zeros(0, np.int64)
+    rows = np.repeat(faces[:, 0], faces.shape[1] - 1)
+    graph = sp.coo_matrix((np.ones(len(rows)), (rows, faces[:, 1:].ravel())), shape=(num_vertices, num_vertices))
+    _, label = csgraph.connected_components(graph, directed=False)
+    pieces, face_label = np.unique(label[faces[:, 0]], return_inverse=True)
+    return int(len(pieces)), face_label.reshape(-1)
 
 
 def write_obj(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> None:

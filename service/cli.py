@@ -27,7 +27,10 @@ def _cmd_serve(args) -> int:
 
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port), ("workers", args.workers)) if v is not None}
     settings = Settings(**overrides)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level=os.environ.get("QUADFIELD_LOG_LEVEL", "info"))
+    # on SIGTERM uvicorn stops accepting, lets requests in flight finish for the grace period, then the
+    # app's shutdown lets running jobs finish for the same period and marks the rest interrupted
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level=os.environ.get("QUADFIELD_LOG_LEVEL", "info"),
+                timeout_graceful_shutdown=settings.shutdown_grace_s)
     return 0
 
 

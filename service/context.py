@@ -1,4 +1,4 @@
-"""What the routes share: settings, job store and service, metrics, model state, sync pool."""
+"""What the routes share: settings, job store and service, metrics, model state, the worker pool; the caller."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -20,8 +20,14 @@ class ServiceContext:
     metrics: Metrics
     model: ModelState
     jobs: JobService
-    sync_pool: ProcessPool
+    #: the one worker pool: synchronous requests and jobs share its ``settings.workers`` slots
+    pool: ProcessPool
 
 
 def get_ctx(request: Request) -> ServiceContext:
     return request.app.state.ctx
+
+
+def get_owner(request: Request) -> str | None:
+    """The caller's owner id when API keys are on (service.middleware.ApiKeys), else None."""
+    return getattr(request.state, "owner", None)

@@ -13,16 +13,59 @@ from core.mesh import MeshError
 
 log = logging.getLogger("quadfield.service")
 
-#: HTTP status of a core.mesh.MeshError code; every other code is 422 (a well-formed but unusable input)
-STATUS_BY_CODE = {
-    "empty_file": 400,
-    "unparsable": 400,
-    "upload_too_large": 413,
-    "too_many_faces": 413,
-    "unsupported_format": 415,
-    "model_unavailable": 503,
-    "timeout": 504,
+#: every code the service can send: HTTP status and what it means (docs/service.md, "Errors", lists the same)
+ERROR_CODES: dict[str, tuple[int, str]] = {
+    # the request
+    "bad_request": (400, "the request body could not be read (e.g. a broken multipart form)"),
+    "invalid_request": (422, "a parameter or form part is missing, repeated, unknown or of the wrong type"),
+    "invalid_parameter": (422, "a parameter's value is out of range or contradicts another (scale, format, up/forward)"),
+    "target_faces_too_large": (422, "target_faces is above the server's max_target_faces"),
+    "unauthorized": (401, "API keys are on and the request has no valid key"),
+    "not_found": (404, "no such route"),
+    "method_not_allowed": (405, "the route does not take this HTTP method"),
+    "upload_too_large": (413, "the request body is larger than max_upload_bytes"),
+    "too_many_faces": (413, "the mesh has more triangles than the endpoint takes (sync_max_faces, max_faces)"),
+    "unsupported_format": (415, "the file's format is not OBJ, PLY, STL, OFF, GLB or glTF"),
+    # the mesh
+    "empty_file": (400, "the mesh file is empty"),
+    "unparsable": (400, "the file is not a valid mesh of its format (truncated, corrupt, or a header that lies)"),
+    "no_faces": (422, "the mesh has no faces with non-zero area"),
+    "bad_index": (422, "faces refer to vertices that do not exist"),
+    "non_finite": (422, "vertex coordinates are NaN or infinite"),
+    "coordinates_out_of_range": (422, "coordinates so large or small that lengths and areas overflow"),
+    "degenerate": (422, "too many zero-area faces to drop safely"),
+    "non_manifold": (422, "edges shared by more than two faces"),
+    "non_orientable": (422, "the surface cannot be oriented (a Möbius strip)"),
+    # the field
+    "invalid_field": (422, "the uploaded field is not a valid quadfield.frame_field/1 document"),
+    "field_mismatch": (422, "the uploaded field has another number of frames than the mesh has faces"),
+    "resample_failed": (422, "method=learned could not resample the mesh for the network"),
+    "curvature_failed": (422, "principal curvatures could not be computed on the mesh"),
+    # the quadrangulation
+    "no_quads": (422, "the field's quads are larger than the mesh: use a smaller scale or more target faces"),
+    "too_many_quads": (422, "the field or the scale asks for more quads than the quadrangulator makes"),
+    "parametrization_failed": (422, "the seamless parametrization folded or collapsed; the field cannot be followed"),
+    # jobs
+    "job_not_found": (404, "no such job (or it expired, or it belongs to another API key)"),
+    "input_not_found": (404, "the job's input mesh is no longer stored"),
+    "job_not_finished": (409, "the job has not succeeded yet"),
+    "job_failed": (409, "the job failed, so it has no result"),
+    "cancelled": (409, "the job was cancelled"),
+    "interrupted": (503, "the service stopped while the job was pending or running"),
+    # the service
+    "busy": (503, "all places for synchronous requests, or in the job queue, are taken: retry after Retry-After seconds"),
+    "shutting_down": (503, "the service is stopping and takes no new work"),
+    "model_unavailable": (503, "method=learned needs the checkpoint, which is not loaded"),
+    "timeout": (504, "the request or job ran past its time limit"),
+    "out_of_memory": (507, "the job ran out of memory"),
+    "worker_crashed": (500, "the worker process died while running the job"),
+    "internal_error": (500, "a bug: the server failed in a way it did not expect"),
 }
+
+
+def status_of(code: str) -> int:
+    """HTTP status of an error code; an unlisted code (a bug) is a 500."""
+    return ERROR_CODES.get(code, (500, ""))[0]
 
 
 class ApiError(Exception):
@@ -32,7 +75,7 @@ class ApiError(Exception):
 
 
 def from_mesh_error(exc: MeshError) -> ApiError:
-    return ApiError(STATUS_BY_CODE.get(exc.code, 422), exc.code, exc.detail)
+    return ApiError(status_of(exc.code), exc.code, exc.detail)
 
 
 def error_response(status: int, code: str, detail: str, headers: dict | None = None) -> JSONResponse:
@@ -65,6 +108,8 @@ def install(app: FastAPI) -> None:
     async def _http(request: Request, exc: StarletteHTTPException):
         phrase = HTTPStatus(exc.status_code).phrase if exc.status_code in HTTPStatus._value2member_map_ else "error"
         code = phrase.lower().replace(" ", "_").replace("-", "_")
+        if code not in ERROR_CODES:
+            code = "bad_request" if 400 <= exc.status_code < 500 else "internal_error"
         detail = exc.detail if isinstance(exc.detail, str) and exc.detail != phrase else f"{phrase}: {request.method} {request.url.path}."
         return error_response(exc.status_code, code, detail, getattr(exc, "headers", None))
 

@@ -1,14 +1,22 @@
-"""Turning a multipart upload into a validated :class:`service.pipeline.JobInput` (or a 4xx)."""
+"""Turning a multipart upload into a :class:`service.pipeline.JobInput` (or a 4xx).
+
+The API only sniffs: format, byte limits, the face count from the header or a byte count
+(core.sniff), the parameters. Parsing and validating the mesh and the field happen once, in
+the worker process, so the API's memory stays flat whatever is uploaded; what the worker
+finds wrong comes back with the same codes (a 4xx for a synchronous request, a failed job).
+"""
 from __future__ import annotations
 
-import json
 import math
+from pathlib import Path
 from typing import Literal
 
-from fastapi import Depends, File, Form, Query, UploadFile
+from fastapi import Depends, File, Form, Query, Request, UploadFile
 
-from core.field import FrameField
-from core.mesh import TriMesh, detect_format, load
+from core.errors import MeshError
+from core.mesh import SUPPORTED_FORMATS, detect_format
+from core.quadrangulate.jacobian import MAX_SCALE
+from core.sniff import sniff
 from service.errors import ApiError
 from service.pipeline import JobInput
 
@@ -28,6 +36,49 @@ class Upload:
         mesh_format: str | None = Form(None, alias="format", description="input mesh format when the file name has no extension"),
     ):
         self.file, self.field, self.mesh_format = file, field, mesh_format
+
+    def format(self) -> str:
+        """The mesh format: the file name's extension, else the form field ``format``; never both disagreeing."""
+        ext = Path(self.file.filename or "").suffix.lower().lstrip(".")
+        if ext in SUPPORTED_FORMATS:
+            if self.mesh_format is not None and self.mesh_format.lower().lstrip(".") != ext:
+                raise ApiError(422, "invalid_parameter", f"The form field format='{self.mesh_format[:20]}' contradicts the file name "
+                               f"'{(self.file.filename or '')[:80]}'; send format only for a file name without an extension.")
+            return ext
+        return detect_format(self.mesh_format or self.file.filename)
+
+
+async def single_parts(request: Request) -> None:
+    """FastAPI dependency: each multipart part (file, field, format) at most once, no unknown parts."""
+    if not request.headers.get("content-type", "").startswith("multipart/form-data"):
+        return
+    form = await request.form()
+    for key in set(form.keys()):
+        if key not in ("file", "field", "format"):
+            raise ApiError(422, "invalid_request", f"Unknown form part '{key[:40]}'; the parts are file, field and format.")
+        if len(form.getlist(key)) > 1:
+            raise ApiError(422, "invalid_request", f"The form part '{key}' was sent {len(form.getlist(key))} times; send it once.")
+
+
+def _query_names(dependant) -> set[str]:
+    """Aliases of every query parameter a route takes, its dependencies' included."""
+    names = {p.alias for p in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= _query_names(sub)
+    return names
+
+
+def known_query(request: Request) -> None:
+    """FastAPI dependency: a query parameter the route does not declare is an error, not silently ignored."""
+    route = request.scope.get("route")
+    if route is None or not hasattr(route, "dependant"):
+        return
+    known = _query_names(route.dependant)
+    unknown = sorted(set(request.query_params.keys()) - known)
+    if unknown:
+        allowed = ", ".join(sorted(known)) or "none"
+        raise ApiError(422, "invalid_parameter", f"Unknown query parameter '{unknown[0][:40]}' for {request.method} "
+                       f"{route.path}; it takes: {allowed}.")
 
 
 class Orientation:
@@ -87,55 +138,53 @@ def read_limited(upload: UploadFile, limit: int, what: str) -> bytes:
     return data
 
 
-def parse_field(upload: UploadFile, limit: int, mesh: TriMesh) -> dict:
-    raw = read_limited(upload, limit, "field upload")
+def field_text(upload: UploadFile, limit: int) -> str:
+    """The uploaded field's JSON text (parsed in the worker); it must at least be UTF-8."""
     try:
-        obj = json.loads(raw)
-    except (ValueError, UnicodeDecodeError):
-        raise ApiError(422, "invalid_field", "The uploaded field is not valid JSON.") from None
-    FrameField.from_json(obj, mesh.frames())  # raises MeshError (422) on schema or face-count mismatch
-    return obj
+        return read_limited(upload, limit, "field upload").decode("utf-8")
+    except UnicodeDecodeError:
+        raise ApiError(422, "invalid_field", "The uploaded field is not valid JSON (it is not UTF-8 text).") from None
 
 
-def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, sync: bool, quadrangulate: bool) -> tuple[JobInput, TriMesh]:
-    """Validate everything the API can check up front; the worker then only computes."""
+def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, sync: bool, quadrangulate: bool) -> JobInput:
+    """Check everything the API can check cheaply; the worker parses and computes."""
     settings = ctx.settings
+    fmt = upload.format()
     data = read_limited(upload.file, settings.max_upload_bytes, "mesh upload")
-    fmt = detect_format(upload.mesh_format or upload.file.filename)
-    mesh = load(data, fmt, max_faces=settings.max_faces)
-    if sync and mesh.num_faces > settings.sync_max_faces:
-        raise ApiError(
-            413, "too_many_faces",
-            f"The mesh has {mesh.num_faces} faces; the synchronous endpoints take at most {settings.sync_max_faces}. "
-            "Submit it to POST /v1/jobs instead and poll GET /v1/jobs/{id}.",
-        )
-    field_obj = parse_field(upload.field, settings.max_upload_bytes, mesh) if upload.field is not None else None
+    face_limit = settings.sync_max_faces if sync else settings.max_faces
+    try:
+        sniff(data, fmt, face_limit)
+    except MeshError as exc:
+        if exc.code == "too_many_faces" and sync:
+            raise ApiError(413, "too_many_faces", f"{exc.detail[:-1]} for the synchronous endpoints. "
+                           "Submit it to POST /v1/jobs instead and poll GET /v1/jobs/{id}.") from None
+        raise
+    field = field_text(upload.field, settings.max_upload_bytes) if upload.field is not None else None
     method = options.method or settings.default_method
-    if field_obj is None and method == "learned" and not ctx.model.ready:
+    if field is None and method == "learned" and not ctx.model.ready:
         raise ApiError(503, "model_unavailable", f"method=learned needs the network checkpoint, which is not loaded: {ctx.model.reason} "
                        "Use method=curvature, or upload a field.")
     target_faces = options.target_faces
     if target_faces is not None and target_faces > settings.max_target_faces:
         raise ApiError(422, "target_faces_too_large", f"target_faces may be at most {settings.max_target_faces}.")
     scale = options.scale
-    if scale is not None and not math.isfinite(scale):
-        raise ApiError(422, "invalid_request", "scale must be a finite positive number.")
+    if scale is not None and not (math.isfinite(scale) and 1 / MAX_SCALE <= scale <= MAX_SCALE):
+        raise ApiError(422, "invalid_parameter", f"scale must be a number from {1 / MAX_SCALE:g} to {MAX_SCALE:g}.")
+    if scale is not None and target_faces is not None:
+        raise ApiError(422, "invalid_parameter", "Give either scale or target_faces, not both.")
     limit = settings.sync_time_limit_s if sync else settings.job_time_limit_s
-    inp = JobInput(
-        mesh=data, format=fmt, method=method, target_faces=target_faces, scale=scale, field=field_obj,
-        max_faces=settings.max_faces, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
+    return JobInput(
+        mesh=data, format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
+        max_faces=face_limit, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
         time_limit=0.9 * limit, quadrangulate=quadrangulate,
         up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
     )
-    return inp, mesh
 
 
-def params_of(inp: JobInput, upload: Upload, mesh: TriMesh) -> dict:
-    """What a job was asked to do, for its status document."""
+def params_of(inp: JobInput, upload: Upload) -> dict:
+    """What a job was asked to do, for its status document (what the mesh holds is in its report)."""
     return {
         "filename": upload.file.filename, "format": inp.format, "method": inp.method if inp.field is None else "upload",
-        "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "forward": inp.forward, "input_faces": mesh.num_faces,
-        "input_vertices": int(len(mesh.vertices)), "field_uploaded": inp.field is not None,
+        "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "forward": inp.forward,
+        "input_bytes": len(inp.mesh), "field_uploaded": inp.field is not None,
     }
-
-

@@ -14,25 +14,32 @@ import threading
 import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 
 from service import pipeline
+from service.errors import ApiError
 from service.metrics import Metrics
-from service.pool import ProcessPool
+from service.pool import Outcome, ProcessPool
 from service.settings import Settings
 from service.store import UNFINISHED, JobStore
 
 log = logging.getLogger("quadfield.service")
 
+#: what a full job queue's 503 asks the client to wait, in seconds
+QUEUE_FULL_RETRY_AFTER_S = 30
+SHUTDOWN_REASON = "The service shut down before the job finished."
+
 
 class JobService:
     """The API's view of jobs; executors call :meth:`started`, :meth:`progress`, :meth:`finished`."""
 
-    def __init__(self, settings: Settings, store: JobStore, metrics: Metrics):
+    def __init__(self, settings: Settings, store: JobStore, metrics: Metrics, pool: ProcessPool):
         self.settings = settings
         self.store = store
         self.metrics = metrics
-        self.executor = CeleryExecutor(self) if settings.redis_url else LocalExecutor(self)
+        self.executor = CeleryExecutor(self) if settings.redis_url else LocalExecutor(self, pool)
         self._stop = threading.Event()
+        self.stopping = False
         self._cleaner = threading.Thread(target=self._clean_loop, name="job-cleanup", daemon=True)
         metrics.track_queue(lambda: store.count("queued"), lambda: store.count("running"))
 
@@ -44,18 +51,27 @@ class JobService:
         self.executor.resume(self.store.ids_with_status(UNFINISHED, backend=self.backend))
         self._cleaner.start()
 
-    def stop(self) -> None:
+    def stop(self, grace_s: float = 0.0) -> None:
+        """Take no new work, let running jobs finish for up to ``grace_s``, then fail the rest as interrupted."""
+        self.stopping = True
+        self.executor.drain(grace_s)
         self._stop.set()
         self.executor.stop()
 
-    def submit(self, inp: pipeline.JobInput, params: dict) -> str:
+    def submit(self, inp: pipeline.JobInput, params: dict, owner: str | None) -> str:
+        """Queue a job (503 ``busy`` when the queue is full, ``shutting_down`` while stopping); returns its id."""
+        if self.stopping:
+            raise ApiError(503, "shutting_down", "The service is shutting down and takes no new jobs; retry later.")
+        if self.store.count("queued") >= self.settings.max_queued_jobs:
+            raise ApiError(503, "busy", f"The job queue is full ({self.settings.max_queued_jobs} jobs wait); retry later.",
+                           {"Retry-After": str(QUEUE_FULL_RETRY_AFTER_S)})
         job_id = uuid.uuid4().hex
-        self.store.create(job_id, params, self.backend)
+        self.store.create(job_id, params, self.backend, owner)
         self.executor.submit(job_id, inp)
         return job_id
 
-    def delete(self, job_id: str) -> bool:
-        job = self.store.get(job_id)
+    def delete(self, job_id: str, owner: str | None) -> bool:
+        job = self.store.get(job_id, owner)
         if job is None:
             return False
         if job["status"] in UNFINISHED:
@@ -68,6 +84,11 @@ class JobService:
     def started(self, job_id: str, worker: dict) -> None:
         if not self._stop.is_set():
             self.store.update(job_id, status="running", started=time.time(), worker=worker)
+
+    def interrupt_unfinished(self, reason: str) -> None:
+        """Fail every queued or running job of this backend as ``interrupted``, saying why."""
+        for job_id in self.store.ids_with_status(UNFINISHED, backend=self.backend):
+            self.finished(job_id, Outcome("error", code="interrupted", detail=reason))
 
     def progress(self, job_id: str, stage: str, fraction: float) -> None:
         if not self._stop.is_set():
@@ -109,23 +130,22 @@ class LocalExecutor:
 
     name = "local"
 
-    def __init__(self, service: JobService):
+    def __init__(self, service: JobService, pool: ProcessPool):
         self.service = service
-        settings = service.settings
-        self.pool = ProcessPool(settings.workers, settings.threads_per_job)
-        self._threads = ThreadPoolExecutor(max_workers=settings.workers, thread_name_prefix="job")
+        self.pool = pool
+        self._threads = ThreadPoolExecutor(max_workers=service.settings.workers, thread_name_prefix="job")
         self._pids: dict[str, int] = {}
         self._lock = threading.Lock()
+        self._draining = False
 
     def resume(self, job_ids: list[str]) -> None:
         """Jobs left unfinished by a previous process cannot be resumed: fail them with the reason."""
-        from service.pool import Outcome
-
-        for job_id in job_ids:
-            self.service.finished(job_id, Outcome("error", code="interrupted", detail="The service restarted while the job was pending."))
+        if job_ids:
+            self.service.interrupt_unfinished("The service restarted while the job was pending.")
 
     def submit(self, job_id: str, inp: pipeline.JobInput) -> None:
-        spooled = inp.spooled(self.service.store.job_dir(job_id) / f"upload.{inp.format}")
+        job_dir = self.service.store.job_dir(job_id)
+        spooled = replace(inp.spooled(job_dir / f"upload.{inp.format}"), input_path=str(job_dir / pipeline.INPUT_FILE))
         self._threads.submit(self._run, job_id, spooled)
 
     def _run(self, job_id: str, inp: pipeline.JobInput) -> None:
@@ -138,12 +158,11 @@ class LocalExecutor:
                 self._pids[job_id] = pid
             self.service.started(job_id, {"host": socket.gethostname(), "pid": pid, "backend": self.name})
 
-        from service.pool import Outcome
-
         try:
             outcome = self.pool.run(
                 pipeline.run, inp, store.job_dir(job_id), self.service.settings.job_time_limit_s,
                 on_start=on_start, on_progress=lambda stage, fraction: self.service.progress(job_id, stage, fraction),
+                wanted=lambda: not self._draining and (store.get(job_id) or {}).get("status") == "queued",
             )
         except Exception as exc:  # the pool itself failed (e.g. no process could be started): the job must not hang
             log.exception("could not run job %s", job_id)
@@ -151,6 +170,9 @@ class LocalExecutor:
         finally:
             with self._lock:
                 self._pids.pop(job_id, None)
+                draining = self._draining
+        if draining and not outcome.ok:  # its child was stopped by the shutdown, not by the job
+            outcome = Outcome("error", code="interrupted", detail=SHUTDOWN_REASON)
         self.service.finished(job_id, outcome)
 
     def cancel(self, job_id: str) -> None:
@@ -161,6 +183,23 @@ class LocalExecutor:
                 os.kill(pid, 9)
             except ProcessLookupError:
                 pass
+
+    def drain(self, grace_s: float) -> None:
+        """Queued jobs are interrupted now; running ones get ``grace_s`` to finish, then their children are killed."""
+        self._threads.shutdown(wait=False, cancel_futures=True)
+        for job_id in self.service.store.ids_with_status(("queued",), backend=self.name):
+            self.service.finished(job_id, Outcome("error", code="interrupted", detail=SHUTDOWN_REASON))
+        deadline = time.monotonic() + grace_s
+        while self._running() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        with self._lock:
+            self._draining = True
+        self.pool.kill_all()
+        self.service.interrupt_unfinished(SHUTDOWN_REASON + f" It was still running after the {grace_s:g} s grace period.")
+
+    def _running(self) -> bool:
+        with self._lock:
+            return bool(self._pids)
 
     def stop(self) -> None:
         self._threads.shutdown(wait=False, cancel_futures=True)
@@ -199,6 +238,9 @@ class CeleryExecutor:
             self._pending.discard(job_id)
         self.app.AsyncResult(job_id).forget()
 
+    def drain(self, grace_s: float) -> None:
+        """Celery workers run on their own: their jobs go on, and a restarted API polls them again."""
+
     def stop(self) -> None:
         self._stop.set()
 
@@ -214,8 +256,6 @@ class CeleryExecutor:
 
     def _poll(self, job_id: str) -> None:
         from celery import states
-
-        from service.pool import Outcome
 
         result = self.app.AsyncResult(job_id)
         state, info = result.state, result.info
@@ -251,8 +291,6 @@ class CeleryExecutor:
 
 
 def _celery_failure(state: str, info, time_limit: float):
-    from service.pool import Outcome
-
     name = type(info).__name__
     if name in ("TimeLimitExceeded", "SoftTimeLimitExceeded"):
         return Outcome("timeout", code="timeout", detail=f"The job exceeded its time limit of {time_limit:g} s.")

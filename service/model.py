@@ -20,7 +20,7 @@ class ModelState:
         """Try to load the checkpoint; never raises (a missing model only disables method=learned)."""
         path = Path(path)
         if not path.is_file():
-            return cls(path, reason=f"No checkpoint at {path}; method=learned is unavailable, method=curvature works.")
+            return cls(path, reason=f"No checkpoint '{path.name}' is installed; method=learned is unavailable, method=curvature works.")
         try:
             from core.infer import load_checkpoint
 
@@ -29,8 +29,8 @@ class ModelState:
             load_s = time.perf_counter() - started
         except Exception as exc:  # a broken or incompatible file must not stop the service
             reason = getattr(exc, "detail", None) or f"{type(exc).__name__}: {str(exc)[:300]}"
-            return cls(path, reason=f"The checkpoint at {path} could not be loaded: {reason}")
-        metadata = {"path": str(path), "bytes": path.stat().st_size,
+            return cls(path, reason=f"The checkpoint '{path.name}' could not be loaded: {reason.replace(str(path), path.name)}")
+        metadata = {"file": path.name, "bytes": path.stat().st_size,
                     "sha256": hashlib.sha256(path.read_bytes()).hexdigest(), "load_seconds": round(load_s, 3)}
         metadata.update(_jsonable_items(meta, skip={"path"}))
         card = path.with_suffix(".json")
@@ -52,5 +52,16 @@ def _jsonable_items(meta: dict, skip: set[str]) -> dict:
             json.dumps(value)
         except (TypeError, ValueError):
             continue
-        out[key] = value
+        out[key] = _without_server_paths(value)
     return out
+
+
+def _without_server_paths(value):
+    """Absolute paths of the machine that trained or serves the model -> their last part."""
+    if isinstance(value, dict):
+        return {k: _without_server_paths(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_without_server_paths(v) for v in value]
+    if isinstance(value, str) and value.startswith("/"):
+        return Path(value).name
+    return value

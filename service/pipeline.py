@@ -20,6 +20,8 @@ from core.mesh import MeshError, load
 
 Progress = Callable[[str, float], None]
 
+#: the validated input triangles in a job's directory
+INPUT_FILE = "input.npz"
 #: (stage, progress fraction at its start) in the order a job runs them
 STAGES = (("load", 0.0), ("field", 0.1), ("quadrangulate", 0.35), ("quality", 0.9))
 
@@ -33,7 +35,8 @@ class JobInput:
     method: str = "learned"
     target_faces: int | None = None
     scale: float | None = None
-    field: dict | None = None
+    #: an uploaded frame field's JSON text, parsed and checked against the mesh in the worker
+    field: str | None = None
     max_faces: int | None = None
     checkpoint: str | None = None
     time_limit: float | None = None
@@ -42,6 +45,8 @@ class JobInput:
     up: list[float] | None = None
     forward: list[float] | None = None
     mesh_path: str | None = None  # where the upload waits on disk while queued (then ``mesh`` is empty)
+    #: where the validated input mesh is written as soon as it is loaded (the viewer shows it while the job runs)
+    input_path: str | None = None
 
     def spooled(self, path: Path) -> "JobInput":
         """A copy whose mesh bytes wait in ``path`` instead of memory (queued jobs can be many and large)."""
@@ -55,7 +60,7 @@ class JobInput:
         return Path(self.mesh_path).read_bytes() if self.mesh_path else self.mesh
 
     def to_payload(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("mesh", "mesh_path")}
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("mesh", "mesh_path", "input_path")}
         d["mesh_b64"] = base64.b64encode(self.mesh_bytes()).decode("ascii")
         return d
 
@@ -74,6 +79,9 @@ class PipelineResult:
     quality: dict | None = None
     report: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    #: the validated input triangles (the field's frames follow their order), for GET /v1/jobs/{id}/input
+    input_vertices: np.ndarray | None = None
+    input_faces: np.ndarray | None = None
 
     def summary(self) -> dict:
         """The small part that goes into the job store."""
@@ -82,6 +90,8 @@ class PipelineResult:
     def write(self, directory: Path) -> None:
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "field.json").write_text(json.dumps(self.field))
+        if self.input_faces is not None:
+            write_input_mesh(directory / INPUT_FILE, self.input_vertices, self.input_faces)
         if self.quads is not None:
             np.savez(directory / "quadmesh.npz", vertices=self.vertices, quads=self.quads)
 
@@ -91,11 +101,15 @@ class PipelineResult:
         if self.quads is not None:
             d["vertices"] = np.asarray(self.vertices, float).tolist()
             d["quads"] = np.asarray(self.quads, np.int64).tolist()
+        if self.input_faces is not None:
+            d["input_vertices"] = np.asarray(self.input_vertices, float).tolist()
+            d["input_faces"] = np.asarray(self.input_faces, np.int64).tolist()
         return d
 
     @classmethod
     def from_payload(cls, d: dict) -> "PipelineResult":
         has_quads = d.get("quads") is not None
+        has_input = d.get("input_faces") is not None
         return cls(
             field=d["field"],
             vertices=np.asarray(d["vertices"], float).reshape(-1, 3) if has_quads else None,
@@ -103,6 +117,8 @@ class PipelineResult:
             quality=d.get("quality"),
             report=d.get("report") or {},
             timings=d.get("timings") or {},
+            input_vertices=np.asarray(d["input_vertices"], float).reshape(-1, 3) if has_input else None,
+            input_faces=np.asarray(d["input_faces"], np.int64).reshape(-1, 3) if has_input else None,
         )
 
 
@@ -111,25 +127,24 @@ def read_quadmesh(directory: Path) -> tuple[np.ndarray, np.ndarray]:
         return data["vertices"], data["quads"]
 
 
-def save_input_mesh(directory: Path, mesh) -> None:
-    """Keep the validated input triangles, so a client can draw the field on exactly the faces it belongs to."""
-    directory.mkdir(parents=True, exist_ok=True)
-    np.savez(directory / "input.npz", vertices=mesh.vertices, faces=mesh.faces)
+def write_input_mesh(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, vertices=vertices, faces=faces)
 
 
 def read_input_mesh(directory: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    if not (directory / "input.npz").is_file():
+    if not (directory / INPUT_FILE).is_file():
         return None
-    with np.load(directory / "input.npz") as data:
+    with np.load(directory / INPUT_FILE) as data:
         return data["vertices"], data["faces"]
 
 
 def compute_frame_field(mesh, inp: JobInput):
     """The uploaded field when there is one, else the named method's field."""
-    from core.field import FrameField
+    from core.field import FrameField, parse_json_text
 
     if inp.field is not None:
-        return FrameField.from_json(inp.field, mesh.frames())
+        return FrameField.from_json(parse_json_text(inp.field, "uploaded field"), mesh.frames())
     if inp.method == "learned":
         if not inp.checkpoint or not Path(inp.checkpoint).is_file():
             raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
@@ -150,13 +165,16 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     t = stage("load")
     mesh = load(inp.mesh_bytes(), inp.format, max_faces=inp.max_faces)
     timings["load"] = time.perf_counter() - t
+    if inp.input_path:
+        write_input_mesh(Path(inp.input_path), mesh.vertices, mesh.faces)
 
     t = stage("field")
     frame_field = compute_frame_field(mesh, inp)
     timings["field"] = time.perf_counter() - t
     report = {"input": mesh.report, "field_source": "upload" if inp.field is not None else inp.method}
     if not inp.quadrangulate:
-        return PipelineResult(field=frame_field.to_json(), report=report, timings=timings)
+        return PipelineResult(field=frame_field.to_json(), report=report, timings=timings,
+                              input_vertices=mesh.vertices, input_faces=mesh.faces)
 
     t = stage("quadrangulate")
     from core.quadrangulate import quadrangulate
@@ -174,7 +192,7 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     quads = np.asarray(res.quads, np.int64).reshape(-1, 4)
     quality = quality_report(mesh.vertices, mesh.faces, vertices, quads)
     timings["quality"] = time.perf_counter() - t
-    return PipelineResult(frame_field.to_json(), vertices, quads, quality, report, timings)
+    return PipelineResult(frame_field.to_json(), vertices, quads, quality, report, timings, mesh.vertices, mesh.faces)
 
 
 def _jsonable(value):

@@ -57,20 +57,29 @@ def _get_context(threads: int):
 
 
 def _child_main(fn: JobFunction, argument: Any, out_dir: str, conn, threads: int) -> None:
-    """Entry point of a job's child process: run, write the result, report back."""
+    """Entry point of a job's child process: run, write the result, report back.
+
+    When the parent has gone (it was stopped), the pipe is broken: the child ends quietly.
+    """
     from core.mesh import MeshError
+
+    def send(message: tuple) -> None:
+        try:
+            conn.send(message)
+        except (BrokenPipeError, ConnectionResetError, EOFError):
+            os._exit(0)
 
     _limit_threads(threads)
     try:
-        result = fn(argument, lambda stage, fraction: conn.send(("progress", stage, float(fraction))))
+        result = fn(argument, lambda stage, fraction: send(("progress", stage, float(fraction))))
         result.write(Path(out_dir))
-        conn.send(("done", result.summary()))
+        send(("done", result.summary()))
     except MeshError as exc:
-        conn.send(("error", exc.code, exc.detail))
+        send(("error", exc.code, exc.detail))
     except MemoryError:
-        conn.send(("error", "out_of_memory", "The job ran out of memory."))
+        send(("error", "out_of_memory", "The job ran out of memory."))
     except Exception as exc:  # a bug in geometry code: the job fails with the reason, the API goes on
-        conn.send(("error", "internal_error", f"{type(exc).__name__}: {str(exc)[:500]}"))
+        send(("error", "internal_error", f"{type(exc).__name__}: {str(exc)[:500]}"))
     finally:
         conn.close()
 
@@ -97,14 +106,58 @@ def describe_exit(exitcode: int | None) -> str:
     return f"The worker process exited with status {exitcode} before finishing the job."
 
 
+class Slots:
+    """``size`` slots; waiters of a higher priority go first, and a waiter can give up at a deadline."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self._free = size
+        self._waiting: dict[int, int] = {}
+        self._cond = threading.Condition()
+
+    def acquire(self, priority: int, deadline: float | None) -> bool:
+        with self._cond:
+            self._waiting[priority] = self._waiting.get(priority, 0) + 1
+            try:
+                while not (self._free > 0 and not any(n for p, n in self._waiting.items() if p > priority)):
+                    remaining = None if deadline is None else deadline - time.monotonic()
+                    if remaining is not None and remaining <= 0:
+                        return False
+                    self._cond.wait(remaining)
+                self._free -= 1
+                return True
+            finally:
+                self._waiting[priority] -= 1
+                self._cond.notify_all()
+
+    def release(self) -> None:
+        with self._cond:
+            self._free += 1
+            self._cond.notify_all()
+
+    @property
+    def busy(self) -> int:
+        with self._cond:
+            return self.size - self._free
+
+
+#: priorities of :meth:`ProcessPool.run`: a synchronous request's client is waiting, a job's is polling
+SYNC_PRIORITY, JOB_PRIORITY = 1, 0
+
+
 class ProcessPool:
-    """At most ``size`` concurrent job processes; :meth:`run` blocks its calling thread."""
+    """At most ``size`` concurrent job processes; :meth:`run` blocks its calling thread.
+
+    Synchronous requests and jobs share the slots; a waiting synchronous request is served first.
+    """
 
     def __init__(self, size: int, threads_per_job: int = 1):
         self.size = size
         self.threads = threads_per_job
-        self._slots = threading.BoundedSemaphore(size)
+        self.slots = Slots(size)
         self._ctx = _get_context(threads_per_job)
+        self._children: dict[int, Any] = {}
+        self._children_lock = threading.Lock()
 
     def warm_up(self) -> None:
         """Start the forkserver now (preloading takes seconds) rather than on the first job."""
@@ -120,15 +173,43 @@ class ProcessPool:
         timeout: float,
         on_start: Callable[[int], None] = lambda pid: None,
         on_progress: Callable[[str, float], None] = lambda stage, fraction: None,
+        priority: int = JOB_PRIORITY,
+        deadline: float | None = None,
+        wanted: Callable[[], bool] = lambda: True,
     ) -> Outcome:
-        with self._slots:
+        """Run ``fn(argument)`` in a fresh child once a slot is free.
+
+        ``timeout`` bounds the child's run; ``deadline`` (time.monotonic()) bounds the wait for a
+        slot plus the run, so a request's limit counts from its arrival. ``wanted`` is asked once a
+        slot is free: a job cancelled or interrupted while it waited does not start.
+        """
+        if not self.slots.acquire(priority, deadline):
+            return Outcome("timeout", code="timeout", detail="No worker became free within the time limit.")
+        try:
+            if not wanted():
+                return Outcome("error", code="interrupted", detail="The job was stopped before it started.")
+            if deadline is not None:
+                timeout = min(timeout, deadline - time.monotonic())
             return self._run(fn, argument, out_dir, timeout, on_start, on_progress)
+        finally:
+            self.slots.release()
+
+    def kill_all(self) -> int:
+        """Kill every running child (shutdown past its grace period); returns how many."""
+        with self._children_lock:
+            procs = list(self._children.values())
+        for proc in procs:
+            if proc.is_alive():
+                proc.kill()
+        return len(procs)
 
     def _run(self, fn, argument, out_dir, timeout, on_start, on_progress) -> Outcome:
         parent, child = self._ctx.Pipe(duplex=False)
         proc = self._ctx.Process(target=_child_main, args=(fn, argument, str(out_dir), child, self.threads), daemon=True)
         proc.start()
         child.close()
+        with self._children_lock:
+            self._children[proc.pid] = proc
         on_start(proc.pid)
         deadline = time.monotonic() + timeout
         outcome: Outcome | None = None
@@ -162,4 +243,6 @@ class ProcessPool:
             if proc.is_alive():
                 proc.kill()
                 proc.join()
+            with self._children_lock:
+                self._children.pop(proc.pid, None)
         return outcome

@@ -5,11 +5,12 @@ from fastapi import APIRouter, Depends, Query
 from fastapi.responses import FileResponse, JSONResponse, Response
 
 from service import pipeline
-from service.context import ServiceContext, get_ctx
+from service.context import ServiceContext, get_ctx, get_owner
 from service.errors import ApiError
 from service.export import MEDIA_TYPES, export
-from service.inputs import OutputFormat, QuadOptions, Upload, build_input, params_of
+from service.inputs import OutputFormat, QuadOptions, Upload, build_input, params_of, single_parts
 from service.schemas import ErrorBody, Job, JobCreated, job_from_row, job_links
+from service.store import UNFINISHED
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
 
@@ -17,8 +18,8 @@ NOT_FOUND = {404: {"model": ErrorBody, "description": "unknown (or expired) job"
 NOT_READY = {409: {"model": ErrorBody, "description": "the job has not succeeded (yet)"}}
 
 
-def _job(ctx: ServiceContext, job_id: str) -> dict:
-    row = ctx.store.get(job_id)
+def _job(ctx: ServiceContext, job_id: str, owner: str | None) -> dict:
+    row = ctx.store.get(job_id, owner)
     if row is None:
         raise ApiError(404, "job_not_found", f"There is no job '{job_id}' (it may have expired).")
     return row
@@ -28,8 +29,8 @@ def _gone(job_id: str) -> ApiError:
     return ApiError(404, "job_not_found", f"The results of job '{job_id}' have expired.")
 
 
-def _succeeded(ctx: ServiceContext, job_id: str) -> dict:
-    row = _job(ctx, job_id)
+def _succeeded(ctx: ServiceContext, job_id: str, owner: str | None) -> dict:
+    row = _job(ctx, job_id, owner)
     if row["status"] == "failed":
         raise ApiError(409, "job_failed", f"The job failed, so it has no result: {row['error_detail']}")
     if row["status"] != "succeeded":
@@ -42,19 +43,20 @@ def _succeeded(ctx: ServiceContext, job_id: str) -> dict:
     status_code=202,
     response_model=JobCreated,
     summary="Submit a mesh for quadrangulation",
-    responses={code: {"model": ErrorBody} for code in (400, 413, 415, 422, 503)},
+    responses={code: {"model": ErrorBody} for code in (400, 401, 413, 415, 422, 503)},
+    dependencies=[Depends(single_parts)],
 )
-def submit(upload: Upload = Depends(), options: QuadOptions = Depends(), ctx: ServiceContext = Depends(get_ctx)):
-    inp, mesh = build_input(ctx, upload, options, sync=False, quadrangulate=True)
-    job_id = ctx.jobs.submit(inp, params_of(inp, upload, mesh))
-    pipeline.save_input_mesh(ctx.store.job_dir(job_id), mesh)  # for GET /v1/jobs/{id}/input (the viewer)
+def submit(upload: Upload = Depends(), options: QuadOptions = Depends(), ctx: ServiceContext = Depends(get_ctx),
+           owner: str | None = Depends(get_owner)):
+    inp = build_input(ctx, upload, options, sync=False, quadrangulate=True)
+    job_id = ctx.jobs.submit(inp, params_of(inp, upload), owner)
     body = JobCreated(id=job_id, status="queued", links=job_links(job_id))
     return JSONResponse(body.model_dump(), status_code=202, headers={"Location": body.links.self})
 
 
 @router.get("/{job_id}", response_model=Job, summary="Status, stage, timings, quality report", responses=NOT_FOUND)
-def status(job_id: str, ctx: ServiceContext = Depends(get_ctx)) -> Job:
-    return job_from_row(_job(ctx, job_id))
+def status(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str | None = Depends(get_owner)) -> Job:
+    return job_from_row(_job(ctx, job_id, owner), expose_worker=ctx.settings.expose_worker)
 
 
 @router.get(
@@ -63,8 +65,8 @@ def status(job_id: str, ctx: ServiceContext = Depends(get_ctx)) -> Job:
     response_class=FileResponse,
     responses={200: {"content": {"application/json": {}}}, **NOT_FOUND, **NOT_READY},
 )
-def field(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
-    _succeeded(ctx, job_id)
+def field(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str | None = Depends(get_owner)):
+    _succeeded(ctx, job_id, owner)
     path = ctx.store.job_dir(job_id) / "field.json"
     if not path.is_file():
         raise _gone(job_id)
@@ -77,8 +79,9 @@ def field(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
     response_class=Response,
     responses={200: {"content": {MEDIA_TYPES["obj"]: {}, MEDIA_TYPES["glb"]: {}}}, **NOT_FOUND, **NOT_READY},
 )
-def quadmesh(job_id: str, output_format: OutputFormat = Query("obj", alias="format"), ctx: ServiceContext = Depends(get_ctx)):
-    _succeeded(ctx, job_id)
+def quadmesh(job_id: str, output_format: OutputFormat = Query("obj", alias="format"), ctx: ServiceContext = Depends(get_ctx),
+             owner: str | None = Depends(get_owner)):
+    _succeeded(ctx, job_id, owner)
     try:
         vertices, quads = pipeline.read_quadmesh(ctx.store.job_dir(job_id))
     except FileNotFoundError:
@@ -93,11 +96,14 @@ def quadmesh(job_id: str, output_format: OutputFormat = Query("obj", alias="form
     "/{job_id}/input",
     summary="The validated input triangle mesh (OBJ) whose faces the field's frames follow, in order",
     response_class=Response,
-    responses={200: {"content": {MEDIA_TYPES["obj"]: {}}}, **NOT_FOUND},
+    responses={200: {"content": {MEDIA_TYPES["obj"]: {}}}, **NOT_FOUND, **NOT_READY},
 )
-def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
-    _job(ctx, job_id)
+def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str | None = Depends(get_owner)):
+    row = _job(ctx, job_id, owner)
     mesh = pipeline.read_input_mesh(ctx.store.job_dir(job_id))
+    if mesh is None and row["status"] in UNFINISHED:
+        raise ApiError(409, "job_not_finished", "The input mesh is not read yet: a worker stores it once it has loaded the "
+                       f"upload. Retry shortly, or poll GET /v1/jobs/{job_id}.")
     if mesh is None:
         raise ApiError(404, "input_not_found", f"The input mesh of job '{job_id}' is no longer stored.")
     vertices, faces = mesh
@@ -107,7 +113,7 @@ def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
 
 @router.delete("/{job_id}", status_code=204, summary="Delete a job and its results (cancels it if unfinished)",
                responses=NOT_FOUND)
-def delete(job_id: str, ctx: ServiceContext = Depends(get_ctx)):
-    if not ctx.jobs.delete(job_id):
+def delete(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str | None = Depends(get_owner)):
+    if not ctx.jobs.delete(job_id, owner):
         raise ApiError(404, "job_not_found", f"There is no job '{job_id}' (it may have expired).")
     return Response(status_code=204)

@@ -11,14 +11,15 @@ from service.schemas import Health, ModelInfo, Readiness
 router = APIRouter(tags=["service"])
 
 
+# The probes are coroutines: they answer on the event loop, never waiting for a thread that uploads can fill.
 @router.get("/healthz", response_model=Health, summary="The process is up")
-def healthz() -> Health:
+async def healthz() -> Health:
     return Health()
 
 
 @router.get("/readyz", response_model=Readiness, summary="Whether the checkpoint is loaded",
             responses={503: {"model": Readiness, "description": "not ready for method=learned"}})
-def readyz(ctx: ServiceContext = Depends(get_ctx)):
+async def readyz(ctx: ServiceContext = Depends(get_ctx)):
     methods = ["curvature"] + (["learned"] if ctx.model.ready else [])
     body = Readiness(ready=ctx.model.ready, checkpoint_loaded=ctx.model.ready, methods=methods,
                      backend=ctx.jobs.backend, detail=ctx.model.reason)
@@ -27,7 +28,7 @@ def readyz(ctx: ServiceContext = Depends(get_ctx)):
 
 @router.get("/v1/model", response_model=ModelInfo, summary="Checkpoint metadata and metrics")
 def model_info(ctx: ServiceContext = Depends(get_ctx)) -> ModelInfo:
-    return ModelInfo(loaded=ctx.model.ready, path=str(ctx.model.path), detail=ctx.model.reason, metadata=ctx.model.metadata)
+    return ModelInfo(loaded=ctx.model.ready, path=ctx.model.path.name, detail=ctx.model.reason, metadata=ctx.model.metadata)
 
 
 @router.get("/metrics", summary="Prometheus metrics", response_class=Response,

@@ -1,29 +1,37 @@
 """Synchronous endpoints for small meshes: the quad mesh or the frame field in the response."""
 from __future__ import annotations
 
-import json
 import shutil
+import time
 import uuid
 
-from fastapi import APIRouter, Depends, Query
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import JSONResponse, Response
 
 from service import pipeline
 from service.context import ServiceContext, get_ctx
-from service.errors import STATUS_BY_CODE, ApiError
+from service.errors import ApiError, status_of
 from service.export import MEDIA_TYPES, export
-from service.inputs import FieldOptions, OutputFormat, QuadOptions, Upload, build_input
+from service.inputs import FieldOptions, OutputFormat, QuadOptions, Upload, build_input, single_parts
+from service.pool import SYNC_PRIORITY
 from service.schemas import ErrorBody
 
-router = APIRouter(prefix="/v1", tags=["synchronous"])
+router = APIRouter(prefix="/v1", tags=["synchronous"], dependencies=[Depends(single_parts)])
 
-ERRORS = {code: {"model": ErrorBody} for code in (400, 413, 415, 422, 503, 504)}
+ERRORS = {code: {"model": ErrorBody} for code in (400, 401, 413, 415, 422, 503, 504)}
 
 
-def _run(ctx: ServiceContext, inp: pipeline.JobInput):
-    """Run one request's pipeline in a pool process; returns (work dir, summary) or raises ApiError."""
+def _run(ctx: ServiceContext, inp: pipeline.JobInput, request: Request):
+    """Run one request's pipeline in a pool process; returns (work dir, summary) or raises ApiError.
+
+    The time limit counts from the request's arrival, waiting for a worker included.
+    """
+    if ctx.jobs.stopping:
+        raise ApiError(503, "shutting_down", "The service is shutting down; retry on another instance or later.")
     work = ctx.settings.data_dir / "tmp" / uuid.uuid4().hex
-    outcome = ctx.sync_pool.run(pipeline.run, inp, work, ctx.settings.sync_time_limit_s)
+    arrived = getattr(request.state, "arrived", time.monotonic())
+    outcome = ctx.pool.run(pipeline.run, inp, work, ctx.settings.sync_time_limit_s,
+                           priority=SYNC_PRIORITY, deadline=arrived + ctx.settings.sync_time_limit_s)
     if outcome.ok:
         ctx.metrics.observe_timings(outcome.summary.get("timings"))
         return work, outcome.summary
@@ -32,8 +40,7 @@ def _run(ctx: ServiceContext, inp: pipeline.JobInput):
         raise ApiError(504, "timeout", outcome.detail + " Submit large meshes to POST /v1/jobs, which allows longer.")
     if outcome.status == "crashed":
         raise ApiError(500, "worker_crashed", outcome.detail)
-    status = STATUS_BY_CODE.get(outcome.code, 500 if outcome.code == "internal_error" else 422)
-    raise ApiError(status, outcome.code, outcome.detail)
+    raise ApiError(status_of(outcome.code), outcome.code, outcome.detail)
 
 
 @router.post(
@@ -45,13 +52,14 @@ def _run(ctx: ServiceContext, inp: pipeline.JobInput):
                **ERRORS},
 )
 def quadmesh(
+    request: Request,
     upload: Upload = Depends(),
     options: QuadOptions = Depends(),
     output_format: OutputFormat = Query("obj", alias="format", description="obj or glb"),
     ctx: ServiceContext = Depends(get_ctx),
 ) -> Response:
-    inp, _ = build_input(ctx, upload, options, sync=True, quadrangulate=True)
-    work, summary = _run(ctx, inp)
+    inp = build_input(ctx, upload, options, sync=True, quadrangulate=True)
+    work, summary = _run(ctx, inp, request)
     try:
         vertices, quads = pipeline.read_quadmesh(work)
         body = export(vertices, quads, output_format)
@@ -75,12 +83,13 @@ def quadmesh(
                **ERRORS},
 )
 def fields(
+    request: Request,
     upload: Upload = Depends(),
     options: FieldOptions = Depends(),
     ctx: ServiceContext = Depends(get_ctx),
 ) -> Response:
-    inp, _ = build_input(ctx, upload, options, sync=True, quadrangulate=False)
-    work, _ = _run(ctx, inp)
+    inp = build_input(ctx, upload, options, sync=True, quadrangulate=False)
+    work, _ = _run(ctx, inp, request)
     try:
         body = (work / "field.json").read_bytes()
     finally:

@@ -75,11 +75,18 @@ def job_links(job_id: str) -> JobLinks:
     return JobLinks(self=base, field=f"{base}/field", quadmesh_obj=f"{base}/quadmesh?format=obj", quadmesh_glb=f"{base}/quadmesh?format=glb")
 
 
-def job_from_row(row: dict) -> Job:
+def job_from_row(row: dict, expose_worker: bool = False) -> Job:
+    """The job document; the worker's host and PID only when the operator allows it (settings.expose_worker)."""
     error = JobError(code=row["error_code"], detail=row["error_detail"] or "") if row.get("status") == "failed" else None
     return Job(
         id=row["id"], status=row["status"], stage=row.get("stage"), progress=row.get("progress") or 0.0,
         created=row["created"], started=row.get("started"), finished=row.get("finished"), expires=row.get("expires"),
         params=row.get("params") or {}, timings=row.get("timings"), quality=row.get("quality"), report=row.get("report"),
-        error=error, worker=row.get("worker"), links=job_links(row["id"]),
+        error=error, worker=_worker(row.get("worker"), expose_worker), links=job_links(row["id"]),
     )
+
+
+def _worker(worker: dict | None, expose: bool) -> dict | None:
+    if worker is None or expose:
+        return worker
+    return {"backend": worker.get("backend")}

@@ -16,7 +16,7 @@ from pathlib import Path
 JSON_COLUMNS = ("params", "timings", "quality", "report", "worker")
 COLUMNS = (
     "id", "status", "stage", "progress", "params", "created", "started", "finished", "expires",
-    "timings", "quality", "report", "error_code", "error_detail", "worker", "backend",
+    "timings", "quality", "report", "error_code", "error_detail", "worker", "backend", "owner",
 )
 UNFINISHED = ("queued", "running")
 
@@ -37,7 +37,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     error_code TEXT,
     error_detail TEXT,
     worker TEXT,
-    backend TEXT
+    backend TEXT,
+    owner TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status);
 CREATE INDEX IF NOT EXISTS jobs_expires ON jobs(expires);
@@ -56,15 +57,18 @@ class JobStore:
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.executescript(SCHEMA)
+        if "owner" not in {r[1] for r in self._db.execute("PRAGMA table_info(jobs)")}:  # a store made before keys existed
+            self._db.execute("ALTER TABLE jobs ADD COLUMN owner TEXT")
 
     def job_dir(self, job_id: str) -> Path:
         return self.results_dir / job_id
 
-    def create(self, job_id: str, params: dict, backend: str) -> None:
+    def create(self, job_id: str, params: dict, backend: str, owner: str | None = None) -> None:
         with self._lock:
             self._db.execute(
-                "INSERT INTO jobs (id, status, stage, progress, params, created, backend) VALUES (?, 'queued', 'queued', 0, ?, ?, ?)",
-                (job_id, json.dumps(params), time.time(), backend),
+                "INSERT INTO jobs (id, status, stage, progress, params, created, backend, owner) "
+                "VALUES (?, 'queued', 'queued', 0, ?, ?, ?, ?)",
+                (job_id, json.dumps(params), time.time(), backend, owner),
             )
 
     def update(self, job_id: str, **fields) -> None:
@@ -78,10 +82,11 @@ class JobStore:
         with self._lock:
             self._db.execute(f"UPDATE jobs SET {assignments} WHERE id = ?", (*values, job_id))
 
-    def get(self, job_id: str) -> dict | None:
+    def get(self, job_id: str, owner: str | None = None) -> dict | None:
+        """The job as a dict; with ``owner`` only if that owner made it (another key's job does not exist for it)."""
         with self._lock:
             row = self._db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
-        if row is None:
+        if row is None or (owner is not None and row["owner"] != owner):
             return None
         job = dict(row)
         for k in JSON_COLUMNS:

@@ -83,3 +83,16 @@ def assert_glb_reloads(data: bytes, num_quads: int) -> None:
     assert len(meshes[0].faces) == 2 * num_quads
     quads = np.asarray(meshes[0].metadata["quadfield"]["quads"])
     assert quads.shape == (num_quads, 4)
+
+
+def error_of(client, response) -> tuple[int, str, str]:
+    """(status, code, detail) of a refused request; a job accepted with 202 is waited for, and its failure's
+    code stands for the request's (with the status the synchronous endpoints give that code)."""
+    from service.errors import status_of
+
+    if response.status_code == 202:
+        job = wait_for_job(client.get, response.json()["id"])
+        assert job["status"] == "failed", job
+        return status_of(job["error"]["code"]), job["error"]["code"], job["error"]["detail"]
+    body = response.json()
+    return response.status_code, body["error"], body["detail"]

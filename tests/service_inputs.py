@@ -51,6 +51,36 @@ def gltf_with_uri(uri: str) -> bytes:
     }).encode()
 
 
+def truncated_ascii_ply() -> bytes:
+    return (b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+            b"element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n")
+
+
+def lying_ply(faces: int = 2_000_000_000) -> bytes:
+    """A binary PLY whose header claims ``faces`` faces but which holds one."""
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+              f"property float z\nelement face {faces}\nproperty list uchar int vertex_indices\nend_header\n").encode()
+    return header + np.eye(3, dtype="<f4").tobytes() + struct.pack("<B3i", 3, 0, 1, 2)
+
+
+def binary_stl(triangles: int, claimed: int | None = None) -> bytes:
+    body = b"".join(struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, i % 7, 0) for i in range(triangles))
+    return b"\0" * 80 + struct.pack("<I", triangles if claimed is None else claimed) + body
+
+
+def truncated_ascii_stl() -> bytes:
+    return b"solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nfacet normal 0 0 1\nouter"
+
+
+def huge_coordinates_obj() -> bytes:
+    return b"v 1e307 0 0\nv 0 1e307 0\nv 0 0 1e307\nv 1e307 1e307 1e307\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n"
+
+
+def repeated_face_obj(lines: int) -> bytes:
+    """The attacker's OBJ: three vertices and the same face over and over."""
+    return b"v 0 0 0\nv 1 0 0\nv 0 1 0\n" + b"f 1 2 3\n" * lines
+
+
 def nonmanifold_obj() -> bytes:
     # three triangles sharing the edge 0-1
     return b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n"
@@ -62,7 +92,7 @@ BAD_INPUTS = [
     ("whitespace", "m.obj", b"  \n\n", 400, "empty_file"),
     ("random_obj", "m.obj", bytes(range(256)) * 8, 400, "unparsable"),
     ("random_ply", "m.ply", bytes(range(256)) * 8, 400, "unparsable"),
-    ("random_stl", "m.stl", b"\x07" * 2000, 422, "no_faces"),
+    ("random_stl", "m.stl", b"\x07" * 2000, 400, "unparsable"),
     ("random_off", "m.off", bytes(range(255, -1, -1)) * 8, 400, "unparsable"),
     ("random_glb", "m.glb", bytes(range(256)) * 8, 400, "unparsable"),
     ("garbage_obj_numbers", "m.obj", b"v 1 2 x\nf 1 2 3\n", 400, "unparsable"),
@@ -76,4 +106,13 @@ BAD_INPUTS = [
     ("wrong_extension", "m.xyz", small_torus(), 415, "unsupported_format"),
     ("no_extension", "mesh", small_torus(), 415, "unsupported_format"),
     ("absurd_glb", "m.glb", absurd_glb(), 400, "unparsable"),
+    ("truncated_ascii_ply", "m.ply", truncated_ascii_ply(), 400, "unparsable"),
+    ("lying_ply_header", "m.ply", lying_ply(), 400, "unparsable"),
+    ("truncated_binary_stl", "m.stl", binary_stl(4, claimed=9)[:-20], 400, "unparsable"),
+    ("truncated_ascii_stl", "m.stl", truncated_ascii_stl(), 400, "unparsable"),
+    ("off_without_counts", "m.off", b"OFF\nthree two\n", 400, "unparsable"),
+    ("binary_obj", "m.obj", b"v 0 0 0\n" + bytes(range(128, 256)) * 4, 400, "unparsable"),
+    ("huge_coordinates", "m.obj", huge_coordinates_obj(), 422, "coordinates_out_of_range"),
+    ("repeated_faces_past_limit", "m.obj", repeated_face_obj(6000), 413, "too_many_faces"),
+    ("glb_json_past_end", "m.glb", b"glTF" + struct.pack("<II", 2, 99) + struct.pack("<I4s", 500, b"JSON") + b"{}", 400, "unparsable"),
 ]

@@ -28,6 +28,7 @@ def service_env(data_dir: Path, **extra: str) -> dict:
         "QUADFIELD_DATA_DIR": str(data_dir),
         "QUADFIELD_CHECKPOINT": str(data_dir / "no-checkpoint.pt"),
         "QUADFIELD_WORKERS": "2",
+        "QUADFIELD_EXPOSE_WORKER": "true",  # the crash tests kill the worker by its PID
         "OMP_NUM_THREADS": "1",
         "PYTHONPATH": str(REPO),
     })

@@ -192,10 +192,14 @@ def test_errors_are_mesh_errors(torus_case):
     assert err.value.code == "field_mismatch"
     with pytest.raises(MeshError) as err:
         quadrangulate(mesh, ff, scale=1.0, target_faces=10)
-    assert err.value.code == "bad_request"
+    assert err.value.code == "invalid_parameter"
+    for scale in (-1.0, 1e308, 1e-300, float("nan")):  # a typo, not a size: refused before any solve
+        with pytest.raises(MeshError) as err:
+            quadrangulate(mesh, ff, scale=scale)
+        assert err.value.code == "invalid_parameter"
     with pytest.raises(MeshError) as err:
-        quadrangulate(mesh, ff, scale=-1.0)
-    assert err.value.code == "bad_request"
+        quadrangulate(mesh, ff, scale=1e-3)  # a real size, but millions of quads on a torus: refused before solving
+    assert err.value.code == "too_many_quads"
     with pytest.raises(MeshError) as err:
         quadrangulate(mesh, ff, time_limit=1e-9)
     assert err.value.code == "timeout" and "jacobian" in err.value.detail

@@ -13,7 +13,7 @@ from meshes import torus
 from service.app import create_app
 from service.settings import Settings
 from service.store import JobStore
-from service_helpers import assert_glb_reloads, assert_quad_obj, make_settings, wait_for_job, wait_until_running
+from service_helpers import assert_glb_reloads, assert_quad_obj, error_of, make_settings, wait_for_job, wait_until_running
 from service_inputs import BAD_INPUTS, obj_bytes, small_torus
 
 QUAD_TORUS = (24, 12)  # 576 triangles: under the sync limit of these tests
@@ -21,7 +21,7 @@ QUAD_TORUS = (24, 12)  # 576 triangles: under the sync limit of these tests
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
-    app = create_app(make_settings(tmp_path_factory.mktemp("api")))
+    app = create_app(make_settings(tmp_path_factory.mktemp("api"), expose_worker=True))
     with TestClient(app) as c:
         yield c
 
@@ -53,10 +53,11 @@ def test_docs_and_openapi(client):
 @pytest.mark.parametrize("endpoint", ["/v1/quadmesh", "/v1/fields", "/v1/jobs"])
 @pytest.mark.parametrize("name,filename,content,status,code", BAD_INPUTS, ids=[b[0] for b in BAD_INPUTS])
 def test_bad_inputs_are_4xx_with_detail(client, endpoint, name, filename, content, status, code):
-    r = post_mesh(client, endpoint, content, filename)
-    assert r.status_code == status, r.text
-    body = r.json()
-    assert body["error"] == code and isinstance(body["detail"], str) and len(body["detail"]) > 10
+    """The synchronous endpoints answer with the code; the job API does too when the bytes alone show the
+    problem, else it accepts the job, whose worker fails it with the same code and a sentence."""
+    got_status, got_code, detail = error_of(client, post_mesh(client, endpoint, content, filename))
+    assert (got_status, got_code) == (status, code), detail
+    assert isinstance(detail, str) and len(detail) > 10
 
 
 def test_a_mesh_too_small_for_any_quad_is_a_422_with_the_reason(client):
@@ -108,8 +109,8 @@ def test_field_endpoint_and_mismatched_field(client):
     assert u.shape == (256, 3) and np.isfinite(u).all() and (np.linalg.norm(u, axis=1) > 0).all()
     other = obj_bytes(*torus(*QUAD_TORUS, quads=False))
     for path in ("/v1/quadmesh", "/v1/jobs", "/v1/fields"):
-        r = post_mesh(client, path, other, files={"field": ("f.json", json.dumps(field))})
-        assert r.status_code == 422 and r.json()["error"] == "field_mismatch", r.text
+        status, code, detail = error_of(client, post_mesh(client, path, other, files={"field": ("f.json", json.dumps(field))}))
+        assert (status, code) == (422, "field_mismatch"), detail
     r = post_mesh(client, "/v1/quadmesh", small_torus(), files={"field": ("f.json", b"{not json")})
     assert r.status_code == 422 and r.json()["error"] == "invalid_field"
     r = post_mesh(client, "/v1/quadmesh", small_torus(), files={"field": ("f.json", json.dumps({"schema": "x"}))})
@@ -167,7 +168,7 @@ def test_job_api_end_to_end(client):
     assert q["hausdorff"]["two_sided"] < 0.05
     assert sum(q["corner_angle_deviation_deg"]["histogram"]["counts"]) == 4 * q["faces"]
     assert sum(q["aspect_ratio"]["histogram"]["counts"]) == q["faces"]
-    assert job["params"]["input_faces"] == 576 and job["worker"]["pid"] > 0
+    assert job["report"]["input"]["faces"] == 576 and job["worker"]["pid"] > 0
     field = client.get(created["links"]["field"]).json()
     assert field["num_faces"] == 576
     obj = client.get(created["links"]["quadmesh_obj"])

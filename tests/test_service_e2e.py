@@ -58,7 +58,7 @@ def test_job_api_end_to_end(server, body_obj):
     job = wait_for_job(client.get, job_id, timeout=300)
     assert job["status"] == "succeeded", job["error"]
     assert job["quality"]["hausdorff"]["two_sided"] < 0.05
-    assert client.get(f"/v1/jobs/{job_id}/field").json()["num_faces"] == job["params"]["input_faces"]
+    assert client.get(f"/v1/jobs/{job_id}/field").json()["num_faces"] == job["report"]["input"]["faces"]
     assert assert_quad_obj(client.get(f"/v1/jobs/{job_id}/quadmesh").text) == job["quality"]["faces"]
     assert_glb_reloads(client.get(f"/v1/jobs/{job_id}/quadmesh?format=glb").content, job["quality"]["faces"])
 

@@ -1,6 +1,8 @@
 """The viewer's server side: GET / (built page or build instructions), /assets/*, and GET /v1/jobs/{id}/input."""
 from __future__ import annotations
 
+import time
+
 import re
 
 import numpy as np
@@ -79,7 +81,10 @@ def test_job_input_is_the_validated_mesh_in_server_face_order(client):
     r = client.post("/v1/jobs?method=curvature", files={"file": ("m.obj", content)})
     assert r.status_code == 202, r.text
     job_id = r.json()["id"]
-    text = client.get(f"/v1/jobs/{job_id}/input")
+    deadline = time.monotonic() + 60
+    while (text := client.get(f"/v1/jobs/{job_id}/input")).status_code == 409 and time.monotonic() < deadline:
+        assert text.json()["error"] == "job_not_finished"  # the worker has not read the upload yet
+        time.sleep(0.05)
     assert text.status_code == 200 and text.headers["content-type"].startswith("model/obj")
     verts = np.array([[float(x) for x in line.split()[1:4]] for line in text.text.splitlines() if line.startswith("v ")])
     faces = np.array([[int(x) - 1 for x in line.split()[1:]] for line in text.text.splitlines() if line.startswith("f ")])

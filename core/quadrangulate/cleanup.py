@@ -2,8 +2,9 @@
 
 Unused vertices dropped, quads with a repeated vertex dropped (counted), orientation made to
 agree with the input surface's normals, vertices projected back onto the input triangles,
-holes the extractor left closed with quads (core.quadrangulate.holes), and a topology report
-(manifold, closed, consistently oriented, Euler characteristic).
+detached fragments dropped (core.quadrangulate.fragments), holes the extractor left closed with
+quads (core.quadrangulate.holes), and a topology report (manifold, closed, consistently oriented,
+Euler characteristic, connected components).
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import numpy as np
 
 from core.mesh import MeshError
 from core.quadmesh import topology_report
+from core.quadrangulate.fragments import drop_fragments
 from core.quadrangulate.holes import fill_holes
 
 
@@ -78,6 +80,7 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     report["projected_max_distance"] = float(np.sqrt(np.max(sq)))
     vertices = np.asarray(closest, dtype=np.float64)
     nearest_triangle = np.asarray(tri, dtype=np.int64)
+    vertices, quads, nearest_triangle, report["components"] = _without_fragments(tri_vertices, tri_faces, vertices, quads, nearest_triangle)
 
     # orientation: the extractor keeps the input's orientation; a component whose quads mostly
     # disagree with the input's normals (the input itself was inside out) is flipped as a whole
@@ -88,6 +91,15 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     vertices, quads, report["holes"] = _closed_holes(tri_vertices, tri_faces, vertices, quads)
     report.update(topology_report(quads, len(vertices)))
     return vertices, quads, report
+
+
+def _without_fragments(tri_vertices, tri_faces, vertices, quads, nearest_triangle) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """The quads without detached fragments (core.quadrangulate.fragments), unused vertices dropped."""
+    keep, fragments = drop_fragments(np.asarray(tri_faces, np.int64), len(tri_vertices), quads, nearest_triangle)
+    if not keep.all():
+        used, inverse = np.unique(quads[keep], return_inverse=True)
+        vertices, quads, nearest_triangle = vertices[used], inverse.reshape(-1, 4), nearest_triangle[used]
+    return vertices, quads, nearest_triangle, fragments.to_dict()
 
 
 def _closed_holes(tri_vertices, tri_faces, vertices, quads) -> tuple[np.ndarray, np.ndarray, dict]:

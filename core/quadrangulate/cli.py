@@ -40,7 +40,7 @@ def _cmd_quad(args) -> int:
     from core.quadrangulate import quadrangulate
 
     if not str(args.output).lower().endswith(".obj"):
-        raise MeshError("bad_request", "The output must be an .obj file (OBJ keeps quads).")
+        raise MeshError("invalid_parameter", "The output must be an .obj file (OBJ keeps quads).")
     mesh = load(args.input)
     if args.field:
         ff = load_json(args.field, mesh.frames())

@@ -11,6 +11,8 @@ import numpy as np
 
 from core.mesh import MeshError
 
+#: the scale multiplies the field's edge lengths; outside [1/MAX_SCALE, MAX_SCALE] it is a typo, not a size
+MAX_SCALE = 1e4
 #: frames whose |sin(angle(u, v))| is below this are treated as degenerate and orthogonalised
 MIN_SINE = 0.15
 
@@ -88,14 +90,14 @@ def expected_quads(A: np.ndarray, area: np.ndarray) -> float:
 def global_scale(A: np.ndarray, area: np.ndarray, target_faces: int | None, scale: float | None) -> float:
     """The size multiplier: explicit ``scale``, or the one whose expected quad count is ``target_faces``."""
     if scale is not None and target_faces is not None:
-        raise MeshError("bad_request", "Give either a scale or a target face count, not both.")
+        raise MeshError("invalid_parameter", "Give either a scale or a target face count, not both.")
     if scale is not None:
-        if not (np.isfinite(scale) and scale > 0):
-            raise MeshError("bad_request", f"The scale must be a positive number, not {scale}.")
+        if not (np.isfinite(scale) and 1 / MAX_SCALE <= scale <= MAX_SCALE):
+            raise MeshError("invalid_parameter", f"The scale must be a number from {1 / MAX_SCALE:g} to {MAX_SCALE:g}, not {scale:g}.")
         return float(scale)
     if target_faces is not None:
         if int(target_faces) < 1:
-            raise MeshError("bad_request", f"The target face count must be positive, not {target_faces}.")
+            raise MeshError("invalid_parameter", f"The target face count must be positive, not {target_faces}.")
         return float(np.sqrt(expected_quads(A, area) / float(target_faces)))
     return 1.0
 

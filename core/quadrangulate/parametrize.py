@@ -23,6 +23,8 @@ from core.quadrangulate.seamless import build_system
 
 #: fewer expected quads than this: the field's quads are larger than the mesh, refused before solving
 MIN_EXPECTED_QUADS = 0.25
+#: ... and refused before any solve when it asks for more quads than this
+MAX_EXPECTED_QUADS = 20_000_000
 #: a crease gets an iso-line when the field is this close to its direction on both sides
 CREASE_ALIGN_DEG = 15.0
 #: re-solves with flipped triangles stiffened (each an exact low-rank update of the factor; they
@@ -105,6 +107,12 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
             "no_quads",
             f"The field asks for about {report['expected_quads']:.2g} quads on this mesh: its target edge length is "
             "larger than the mesh. Use a smaller scale or more target faces.",
+        )
+    if report["expected_quads"] > MAX_EXPECTED_QUADS:
+        raise MeshError(
+            "too_many_quads",
+            f"The field asks for about {report['expected_quads']:.3g} quads on this mesh (limit {MAX_EXPECTED_QUADS:.0e}). "
+            "Use a larger scale or fewer target faces.",
         )
     clock.stop()
 

@@ -143,7 +143,16 @@ function showMarkerCounts(irregular) {
 
 async function loadInput(id) {
   try {
-    const text = await getText(`/v1/jobs/${id}/input`);
+    // the worker writes the validated input once it has read the upload: until then the API answers 409
+    let text = null;
+    for (let tries = 0; text === null; tries++) {
+      try {
+        text = await getText(`/v1/jobs/${id}/input`);
+      } catch (err) {
+        if (!(err instanceof ApiError) || err.code !== "job_not_finished" || tries >= 300) throw err;
+        await new Promise((resolve) => setTimeout(resolve, 200));
+      }
+    }
     const { positions, faces } = parseObj(text, 3);
     view.setInputMesh(positions, faces);
     updateShown();
