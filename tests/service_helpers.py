@@ -21,6 +21,7 @@ def make_settings(tmp_path: Path, **overrides) -> Settings:
         max_upload_bytes=1_000_000,
         sync_time_limit_s=120,
         job_time_limit_s=120,
+        shutdown_grace_s=2,
     )
     base.update(overrides)
     return Settings(**base)

@@ -88,3 +88,37 @@ def test_killed_worker_fails_only_its_job(server, body_obj):
     assert client.get("/healthz").status_code == 200
     after = wait_for_job(client.get, submit(client, small_torus()), timeout=120)
     assert after["status"] == "succeeded", after["error"]
+
+
+def _chunked_upload(url: str, limit_bytes: int) -> tuple[bytes, int]:
+    """Stream a chunked multipart body of up to 4× the limit over a raw socket; (response head, bytes sent)."""
+    import select
+    import socket
+    from urllib.parse import urlsplit
+
+    host, port = urlsplit(url).hostname, urlsplit(url).port
+    head = (f"POST /v1/quadmesh?method=curvature HTTP/1.1\r\nHost: {host}\r\nTransfer-Encoding: chunked\r\n"
+            "Content-Type: multipart/form-data; boundary=b\r\n\r\n").encode()
+    part = b'--b\r\nContent-Disposition: form-data; name="file"; filename="m.obj"\r\n\r\n'
+    chunk = b"#" * (1 << 20)
+    sent = 0
+    with socket.create_connection((host, port), timeout=10) as sock:
+        sock.sendall(head + b"%x\r\n" % len(part) + part + b"\r\n")
+        try:
+            while sent < 4 * limit_bytes and not select.select([sock], [], [], 0)[0]:
+                sock.sendall(b"%x\r\n" % len(chunk) + chunk + b"\r\n")
+                sent += len(chunk)
+        except (BrokenPipeError, ConnectionResetError, TimeoutError):
+            pass  # the server answered and closed: what it read is what was sent so far
+        response = b""
+        while (data := sock.recv(65536)):  # the server closes after its answer
+            response += data
+        return response, sent
+
+
+def test_a_chunked_upload_past_the_limit_is_stopped_while_it_streams(server):
+    client, _ = server
+    limit = 64 * 1024 * 1024  # the server's default QUADFIELD_MAX_UPLOAD_BYTES
+    response, sent = _chunked_upload(str(client.base_url), limit)
+    assert response.startswith(b"HTTP/1.1 413") and b"upload_too_large" in response, response[:300]
+    assert sent < limit + 32 * 1024 * 1024, f"the client sent {sent} bytes before the 413 (limit {limit})"

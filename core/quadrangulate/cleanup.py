@@ -80,7 +80,7 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     report["projected_max_distance"] = float(np.sqrt(np.max(sq)))
     vertices = np.asarray(closest, dtype=np.float64)
     nearest_triangle = np.asarray(tri, dtype=np.int64)
-    vertices, quads, nearest_triangle, report["components"] = _without_fragments(tri_vertices, tri_faces, vertices, quads, nearest_triangle)
+    vertices, quads, nearest_triangle, report["fragments"] = _without_fragments(tri_vertices, tri_faces, vertices, quads, nearest_triangle)
 
     # orientation: the extractor keeps the input's orientation; a component whose quads mostly
     # disagree with the input's normals (the input itself was inside out) is flipped as a whole
