@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test clean viewer
+.PHONY: install run test test-fast lint clean viewer
 
 # the web viewer (viewer/ -> service/static/), built whenever npm exists; without it the API still runs
 NPM := $(shell command -v npm 2>/dev/null)
@@ -31,6 +31,13 @@ run: $(STAMP) $(VIEWER_IF_NPM)
 
 test: $(STAMP) $(VIEWER_IF_NPM)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# the edit loop: everything but the end-to-end checks marked slow
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check core service training tests bench
 
 clean:
 	rm -rf $(VENV) build *.egg-info viewer/node_modules service/static

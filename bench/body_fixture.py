@@ -9,9 +9,9 @@ import argparse
 from pathlib import Path
 
 from core.mesh import read_obj_polygons
-from core.quadmesh import polygons_to_quads, triangulate_quads, write_obj
-from core.remesh import isotropic_remesh
-from core.subdivide import catmull_clark
+from core.mesh.quadmesh import polygons_to_quads, triangulate_quads, write_obj
+from core.mesh.remesh import isotropic_remesh
+from core.mesh.subdivide import catmull_clark
 
 DEFAULT_MAKEHUMAN = Path(__file__).resolve().parents[2] / "shared" / "makehuman"
 

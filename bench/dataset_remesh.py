@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.quadmesh import triangulate_quads
-from core.remesh import edge_length_for_faces
-from core.subdivide import catmull_clark
+from core.mesh.quadmesh import triangulate_quads
+from core.mesh.remesh import edge_length_for_faces
+from core.mesh.subdivide import catmull_clark
 from training.dataset import plan, remesh_to_faces, sample_pose, sample_shape
 from training.makehuman import load_model
 

@@ -12,13 +12,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 
 def _median_seconds(fn, repeats: int) -> float:
@@ -32,7 +28,8 @@ def _median_seconds(fn, repeats: int) -> float:
 
 
 def _train_step_seconds(config: str, V, F, repeats: int) -> float:
-    from core.network import FrameFieldNet, named_config, prepare
+    from core.learned.config import named_config
+    from core.learned.network import FrameFieldNet, prepare
     from training.losses import FrameLoss
 
     mi = prepare(V, F)
@@ -60,11 +57,11 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
-    from core.curvature import curvature_field
-    from core.field_smoothing import smooth_frames
-    from core.infer import SMOOTHING_PASSES, SMOOTHING_WEIGHT, load_checkpoint, learned_field, predict, resample_for_network, transfer
+    from core.fields.curvature import curvature_field
+    from core.fields.smoothing import smooth_frames
+    from core.learned.infer import SMOOTHING_PASSES, SMOOTHING_WEIGHT, learned_field, load_checkpoint, predict, resample_for_network, transfer
     from core.mesh import validate
-    from meshes import body_triangles
+    from training.expert_body import body_triangles
 
     mesh = validate(*body_triangles(args.faces))
     model, meta = load_checkpoint(args.checkpoint)

@@ -31,15 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
-
-from core.field import FrameField  # noqa: E402
-from core.gt import gt_field  # noqa: E402
-from core.mesh import validate  # noqa: E402
-from core.quadrangulate import quadrangulate  # noqa: E402
-from core.quadrangulate.evaluate import structure_report  # noqa: E402
-from meshes import body_q, body_triangles  # noqa: E402
+from core.fields.gt import gt_field
+from core.mesh import validate
+from core.quadrangulate import quadrangulate
+from core.quality.edge_flow import structure_report
+from training.expert_body import body_q, body_triangles
 
 
 class Timer:
@@ -90,18 +86,17 @@ def body_case(n: int):
 
 
 MEMORY_CHILD = """
-import sys, numpy as np
-sys.path[:0] = [{root!r}]
+import numpy as np
 def hwm_kb():
     for line in open("/proc/self/status"):
         if line.startswith("VmHWM:"):
             return int(line.split()[1])
 from core.mesh import validate
-from core.field import FrameField
+from core.fields.frame_field import FrameField
 from core.quadrangulate import quadrangulate
 d = np.load({path!r})
 mesh = validate(d["V"], d["F"])
-ff = FrameField.from_world(mesh.frames(), d["u"], d["v"])
+ff = FrameField.from_world(mesh.frames, d["u"], d["v"])
 base = hwm_kb()
 r = quadrangulate(mesh, ff, target_faces=int(d["target"]))
 print(base, hwm_kb(), len(r.quads))
@@ -113,7 +108,7 @@ def peak_memory(n: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = str(Path(tmp) / "case.npz")
         np.savez(path, V=mesh.vertices, F=mesh.faces, u=ff.u, v=ff.v, target=len(mesh.faces) // 2)
-        out = subprocess.run([sys.executable, "-c", MEMORY_CHILD.format(root=str(ROOT), path=path)], capture_output=True, text=True, check=True)
+        out = subprocess.run([sys.executable, "-c", MEMORY_CHILD.format(path=path)], capture_output=True, text=True, check=True)
     base_kb, peak_kb, quads = map(int, out.stdout.split()[-3:])
     return {"faces": len(mesh.faces), "quads": quads, "peak_mb": peak_kb / 1024, "after_loading_mb": base_kb / 1024}
 
@@ -163,8 +158,10 @@ def gtf_rebuild(png: str | None = None) -> None:
         f"ratio {t_ours.wall / t_im.wall:.2f}x wall, {t_ours.cpu / t_im.cpu:.2f}x CPU"
     )
     print(f"irregular vertices {rep['irregular_vertices']} (Q: {rep['reference_irregular_vertices']})  by valence {rep['irregular_by_valence']}")
-    print(f"edge-flow angle to GT frame: mean {rep['edge_angle_mean_deg']:.2f} deg, median {rep['edge_angle_median_deg']:.2f}, p90 {rep['edge_angle_p90_deg']:.2f}")
-    print(f"singularities {len(result.report['singularities'])}  flipped triangles {result.report['flipped_triangles']}  closed {checks['closed']}  manifold {checks['manifold_edges']}  boundary edges {checks['boundary_edges']}")
+    print(f"edge-flow angle to GT frame: mean {rep['edge_angle_mean_deg']:.2f} deg, median {rep['edge_angle_median_deg']:.2f}, "
+          f"p90 {rep['edge_angle_p90_deg']:.2f}")
+    print(f"singularities {len(result.report['singularities'])}  flipped triangles {result.report['flipped_triangles']}  "
+          f"closed {checks['closed']}  manifold {checks['manifold_edges']}  boundary edges {checks['boundary_edges']}")
     print("stage timings (s):", json.dumps(result.report["timings"]))
     if png:
         render_wireframe(result.vertices, result.quads, png)

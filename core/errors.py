@@ -1,4 +1,4 @@
-"""The one exception type of the core: a stable machine ``code`` and a sentence a person can act on."""
+"""The core's exceptions: MeshError (a stable machine ``code`` and a sentence a person can act on) and CliError."""
 from __future__ import annotations
 
 
@@ -9,3 +9,7 @@ class MeshError(ValueError):
         super().__init__(detail)
         self.code = code
         self.detail = detail
+
+
+class CliError(Exception):
+    """A usage problem of a command, worth one line to the user."""

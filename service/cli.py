@@ -35,7 +35,7 @@ def _cmd_serve(args) -> int:
 
 
 def _cmd_worker(args) -> int:
-    from core.cli import CliError
+    from core.errors import CliError
     from service.celery_app import worker_main
     from service.settings import get_settings
 

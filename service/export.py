@@ -13,7 +13,7 @@ import struct
 import numpy as np
 
 from core.mesh import MeshError
-from core.quadmesh import obj_text, quad_edges, triangulate_quads
+from core.mesh.quadmesh import obj_text, quad_edges, triangulate_quads
 
 MEDIA_TYPES = {"obj": "model/obj", "glb": "model/gltf-binary"}
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963

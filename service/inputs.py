@@ -1,7 +1,7 @@
 """Turning a multipart upload into a :class:`service.pipeline.JobInput` (or a 4xx).
 
 The API only sniffs: format, byte limits, the face count from the header or a byte count
-(core.sniff), the parameters. Parsing and validating the mesh and the field happen once, in
+(core.mesh.sniff), the parameters. Parsing and validating the mesh and the field happen once, in
 the worker process, so the API's memory stays flat whatever is uploaded; what the worker
 finds wrong comes back with the same codes (a 4xx for a synchronous request, a failed job).
 """
@@ -15,8 +15,8 @@ from fastapi import Depends, File, Form, Query, Request, UploadFile
 
 from core.errors import MeshError
 from core.mesh import SUPPORTED_FORMATS, detect_format
+from core.mesh.sniff import sniff
 from core.quadrangulate.jacobian import MAX_SCALE
-from core.sniff import sniff
 from service.errors import ApiError
 from service.pipeline import JobInput
 

@@ -10,7 +10,7 @@ import hashlib
 import hmac
 import json
 import time
-from typing import Awaitable, Callable
+from collections.abc import Awaitable, Callable
 
 Scope = dict
 Message = dict

@@ -16,13 +16,13 @@ class ModelState:
     metadata: dict = field(default_factory=dict)
 
     @classmethod
-    def load(cls, path: Path) -> "ModelState":
+    def load(cls, path: Path) -> ModelState:
         """Try to load the checkpoint; never raises (a missing model only disables method=learned)."""
         path = Path(path)
         if not path.is_file():
             return cls(path, reason=f"No checkpoint '{path.name}' is installed; method=learned is unavailable, method=curvature works.")
         try:
-            from core.infer import load_checkpoint
+            from core.learned.infer import load_checkpoint
 
             started = time.perf_counter()
             _, meta = load_checkpoint(str(path))

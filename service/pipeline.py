@@ -10,20 +10,21 @@ import base64
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
+from core import pipeline
+from core.fields.frame_field import FrameField, parse_json_text
 from core.mesh import MeshError, load
+from core.pipeline import FieldRequest, QuadRequest
 
 Progress = Callable[[str, float], None]
 
 #: the validated input triangles in a job's directory
 INPUT_FILE = "input.npz"
-#: (stage, progress fraction at its start) in the order a job runs them
-STAGES = (("load", 0.0), ("field", 0.1), ("quadrangulate", 0.35), ("quality", 0.9))
 
 
 @dataclass
@@ -48,7 +49,7 @@ class JobInput:
     #: where the validated input mesh is written as soon as it is loaded (the viewer shows it while the job runs)
     input_path: str | None = None
 
-    def spooled(self, path: Path) -> "JobInput":
+    def spooled(self, path: Path) -> JobInput:
         """A copy whose mesh bytes wait in ``path`` instead of memory (queued jobs can be many and large)."""
         from dataclasses import replace
 
@@ -65,7 +66,7 @@ class JobInput:
         return d
 
     @classmethod
-    def from_payload(cls, payload: dict) -> "JobInput":
+    def from_payload(cls, payload: dict) -> JobInput:
         d = dict(payload)
         mesh = base64.b64decode(d.pop("mesh_b64"))
         return cls(mesh=mesh, **d)
@@ -107,7 +108,7 @@ class PipelineResult:
         return d
 
     @classmethod
-    def from_payload(cls, d: dict) -> "PipelineResult":
+    def from_payload(cls, d: dict) -> PipelineResult:
         has_quads = d.get("quads") is not None
         has_input = d.get("input_faces") is not None
         return cls(
@@ -139,60 +140,32 @@ def read_input_mesh(directory: Path) -> tuple[np.ndarray, np.ndarray] | None:
         return data["vertices"], data["faces"]
 
 
-def compute_frame_field(mesh, inp: JobInput):
-    """The uploaded field when there is one, else the named method's field."""
-    from core.field import FrameField, parse_json_text
-
-    if inp.field is not None:
-        return FrameField.from_json(parse_json_text(inp.field, "uploaded field"), mesh.frames())
-    if inp.method == "learned":
-        if not inp.checkpoint or not Path(inp.checkpoint).is_file():
-            raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
-    from core.cli import compute_field
-
-    return compute_field(mesh, inp.method, checkpoint=inp.checkpoint, up=inp.up, forward=inp.forward)
+def given_field(mesh, inp: JobInput):
+    """The uploaded field, parsed and checked against the mesh; None when the request names a method."""
+    if inp.field is None:
+        return None
+    return FrameField.from_json(parse_json_text(inp.field, "uploaded field"), mesh.frames)
 
 
 def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> PipelineResult:
-    """Run the whole pipeline, reporting each stage as it starts."""
-    timings: dict[str, float] = {}
-    stages = dict(STAGES)
-
-    def stage(name: str) -> float:
-        progress(name, stages[name])
-        return time.perf_counter()
-
-    t = stage("load")
+    """Load the upload, then core.pipeline.run; the result as the service keeps it."""
+    progress("load", 0.0)
+    started = time.perf_counter()
     mesh = load(inp.mesh_bytes(), inp.format, max_faces=inp.max_faces)
-    timings["load"] = time.perf_counter() - t
+    load_seconds = time.perf_counter() - started
     if inp.input_path:
         write_input_mesh(Path(inp.input_path), mesh.vertices, mesh.faces)
-
-    t = stage("field")
-    frame_field = compute_frame_field(mesh, inp)
-    timings["field"] = time.perf_counter() - t
-    report = {"input": mesh.report, "field_source": "upload" if inp.field is not None else inp.method}
-    if not inp.quadrangulate:
-        return PipelineResult(field=frame_field.to_json(), report=report, timings=timings,
-                              input_vertices=mesh.vertices, input_faces=mesh.faces)
-
-    t = stage("quadrangulate")
-    from core.quadrangulate import quadrangulate
-
-    res = quadrangulate(mesh, frame_field, scale=inp.scale, target_faces=inp.target_faces, time_limit=inp.time_limit)
-    timings["quadrangulate"] = time.perf_counter() - t
-    report["quadrangulation"] = _jsonable(res.report)
-    for sub, seconds in (res.report.get("timings") or {}).items():  # the quadrangulator's own stages
-        timings[f"quadrangulate.{sub}"] = float(seconds)
-
-    from core.quality import quality_report
-
-    t = stage("quality")
-    vertices = np.asarray(res.vertices, float).reshape(-1, 3)
-    quads = np.asarray(res.quads, np.int64).reshape(-1, 4)
-    quality = quality_report(mesh.vertices, mesh.faces, vertices, quads)
-    timings["quality"] = time.perf_counter() - t
-    return PipelineResult(frame_field.to_json(), vertices, quads, quality, report, timings, mesh.vertices, mesh.faces)
+    uploaded = given_field(mesh, inp)
+    if uploaded is None and inp.method == "learned" and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
+        raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
+    quad_request = QuadRequest(inp.scale, inp.target_faces, inp.time_limit) if inp.quadrangulate else None
+    out = pipeline.run(mesh, FieldRequest(inp.method, inp.checkpoint, up=inp.up, forward=inp.forward), quad_request,
+                       given_field=uploaded, progress=progress)
+    report = {"input": mesh.report, "field_source": "upload" if uploaded is not None else inp.method}
+    if out.quads is not None:
+        report["quadrangulation"] = _jsonable(out.report)
+    timings = {"load": load_seconds, **out.timings}
+    return PipelineResult(out.field.to_json(), out.vertices, out.quads, out.quality, report, timings, mesh.vertices, mesh.faces)
 
 
 def _jsonable(value):

@@ -13,12 +13,14 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 #: modules the forkserver imports once; service.warmup also runs a tiny job there (compiled kernels are inherited)
-PRELOAD = ["service.pipeline", "core.field", "core.quality", "core.curvature", "core.quadrangulate", "core.infer", "igl", "service.warmup"]
+PRELOAD = ["service.pipeline", "core.pipeline", "core.fields.curvature", "core.quadrangulate", "core.quality.report", "core.learned.infer",
+           "igl", "service.warmup"]
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 #: a job function: fn(argument, progress(stage, fraction)) -> object with .write(dir) and .summary()

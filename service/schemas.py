@@ -63,7 +63,7 @@ class Job(BaseModel):
     expires: float | None = Field(None, description="when the job and its results are deleted (Unix time)")
     params: dict[str, Any] = Field(default_factory=dict)
     timings: dict[str, float] | None = Field(None, description="seconds per stage")
-    quality: dict[str, Any] | None = Field(None, description="quad-mesh quality report (core.quality)")
+    quality: dict[str, Any] | None = Field(None, description="quad-mesh quality report (core.quality.report)")
     report: dict[str, Any] | None = Field(None, description="what loading repaired; quadrangulator diagnostics")
     error: JobError | None = None
     worker: dict[str, Any] | None = None

@@ -11,7 +11,7 @@ from __future__ import annotations
 def _tiny_torus_obj(n_major: int = 12, n_minor: int = 6) -> bytes:
     import numpy as np
 
-    from core.quadmesh import obj_text
+    from core.mesh.quadmesh import obj_text
 
     i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
     phi, theta = 2 * np.pi * i / n_major, 2 * np.pi * j / n_minor
@@ -35,9 +35,9 @@ WARMED = warm_up()
 
 
 def _load_checkpoint() -> None:
-    """Load the configured checkpoint here too, so job processes find it in core.infer's cache."""
+    """Load the configured checkpoint here too, so job processes find it in core.learned.infer's cache."""
     try:
-        from core.infer import load_checkpoint
+        from core.learned.infer import load_checkpoint
         from service.settings import get_settings
 
         path = get_settings().checkpoint

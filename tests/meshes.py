@@ -1,13 +1,11 @@
-"""Small meshes generated in code, and the MakeHuman body, for tests and benchmarks."""
+"""Small meshes generated in code for the tests, and (from training.expert_body) the MakeHuman body."""
 from __future__ import annotations
-
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
-MAKEHUMAN = Path(__file__).resolve().parents[1].parent / "shared" / "makehuman"
-BASE_OBJ = MAKEHUMAN / "3dobjs" / "base.obj"
+from training.expert_body import BASE_OBJ, MAKEHUMAN, body_q, body_quads, body_triangles
+
+__all__ = ["BASE_OBJ", "MAKEHUMAN", "body_q", "body_quads", "body_triangles", "cube", "grid", "sphere", "torus"]
 
 
 def torus(n_major: int = 48, n_minor: int = 24, R: float = 2.0, r: float = 0.7, quads: bool = False):
@@ -76,32 +74,3 @@ def sphere(subdivisions: int = 3):
 
     s = trimesh.creation.icosphere(subdivisions=subdivisions)
     return np.asarray(s.vertices, float), np.asarray(s.faces, np.int64)
-
-
-@lru_cache(maxsize=None)
-def body_quads() -> tuple[np.ndarray, np.ndarray]:
-    """MakeHuman hm08 body group: 13380 vertices, 13378 quads, closed (decimetres)."""
-    from core.mesh import read_obj_polygons
-    from core.quadmesh import polygons_to_quads
-
-    V, P, _ = read_obj_polygons(BASE_OBJ, groups={"body"})
-    return polygons_to_quads(V, P)
-
-
-@lru_cache(maxsize=None)
-def body_q() -> tuple[np.ndarray, np.ndarray]:
-    """The body after one Catmull–Clark step (53512 quads): the expert mesh Q."""
-    from core.subdivide import catmull_clark
-
-    return catmull_clark(*body_quads(), steps=1)
-
-
-@lru_cache(maxsize=None)
-def body_triangles(target_faces: int = 40000) -> tuple[np.ndarray, np.ndarray]:
-    """An isotropic remesh of Q' (two CC steps) with about ``target_faces`` triangles: T."""
-    from core.quadmesh import triangulate_quads
-    from core.remesh import isotropic_remesh
-    from core.subdivide import catmull_clark
-
-    V2, Q2 = catmull_clark(*body_quads(), steps=2)
-    return isotropic_remesh(V2, triangulate_quads(Q2), target_faces)

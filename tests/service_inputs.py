@@ -5,9 +5,9 @@ import json
 import struct
 
 import numpy as np
-
-from core.quadmesh import obj_text
 from meshes import torus
+
+from core.mesh.quadmesh import obj_text
 
 
 def obj_bytes(V, F) -> bytes:

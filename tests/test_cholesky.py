@@ -1,9 +1,9 @@
-"""core.cholesky.Factor: solves, the quadratic form Bᵀ A⁻¹ B, and the Woodbury update built on it."""
+"""core.linalg.cholesky.Factor: solves, the quadratic form Bᵀ A⁻¹ B, and the Woodbury update built on it."""
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from core.cholesky import INVERSE_FORM_BLOCK, Factor
+from core.linalg.cholesky import INVERSE_FORM_BLOCK, Factor
 from core.quadrangulate.rounding import solve_perturbed
 
 

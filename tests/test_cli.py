@@ -5,11 +5,11 @@ import sys
 
 import numpy as np
 import pytest
-
-from core.quadmesh import triangulate_quads, write_obj
-from core.remesh import isotropic_remesh
-from core.subdivide import catmull_clark
 from meshes import torus
+
+from core.mesh.quadmesh import triangulate_quads, write_obj
+from core.mesh.remesh import isotropic_remesh
+from core.mesh.subdivide import catmull_clark
 
 
 def run(*args, check=True):

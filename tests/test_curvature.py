@@ -1,12 +1,12 @@
-"""core.curvature: the principal-direction baseline."""
+"""core.fields.curvature: the principal-direction baseline."""
 import numpy as np
 import pytest
-
-from core.curvature import CHORD_TOLERANCE, SIZE_GRADATION, chord_limited_sizes, curvature_field, default_edge_length, principal_targets
-from core.field import line_angle_deg
-from core.mesh import MeshError, edge_topology, validate
-from core.quadrangulate.singularities import field_singularities
 from meshes import cube, grid, sphere, torus
+
+from core.fields.curvature import CHORD_TOLERANCE, SIZE_GRADATION, chord_limited_sizes, curvature_field, default_edge_length, principal_targets
+from core.fields.frame_field import line_angle_deg
+from core.fields.singularities import field_singularities
+from core.mesh import MeshError, edge_topology, validate
 
 
 def test_torus_field_follows_principal_directions_within_5_degrees():
@@ -50,9 +50,9 @@ def test_noise_on_an_umbilic_surface_is_not_trusted():
     normals = V / np.linalg.norm(V, axis=1, keepdims=True)
     h = default_edge_length(validate(V, F))
     noisy = validate(V + 0.15 * h * np.random.default_rng(0).standard_normal((len(V), 1)) * normals, F)
-    _, noisy_confidence = principal_targets(noisy, noisy.frames())
+    _, noisy_confidence = principal_targets(noisy, noisy.frames)
     donut = validate(*torus(64, 32))
-    _, torus_confidence = principal_targets(donut, donut.frames())
+    _, torus_confidence = principal_targets(donut, donut.frames)
     assert noisy_confidence.mean() < 0.05
     assert np.median(torus_confidence) > 0.3
 
@@ -61,10 +61,10 @@ def test_sizes_shrink_where_the_surface_turns_sharply():
     # a cube's 90° edges: a quad straddling one cuts the corner by (s/2)·sin 45°, which must stay
     # within the chord tolerance; away from the edges the size is the target, graded in between
     mesh = validate(*cube(8, quads=False))
-    topo, frames = edge_topology(mesh.faces), mesh.frames()
+    topo, frames = edge_topology(mesh.faces), mesh.frames
     h = 0.05
     size = chord_limited_sizes(mesh, frames, topo, h)
-    ef = topo["edge_faces"]
+    ef = topo.edge_faces
     turn = np.arccos(np.clip((frames.n[ef[:, 0]] * frames.n[ef[:, 1]]).sum(1), -1, 1))
     at_edges = np.unique(ef[turn > 1.0])
     assert np.all(0.5 * size[at_edges] * np.sin(np.pi / 4) <= CHORD_TOLERANCE * mesh.bbox_diagonal() * (1 + 1e-9))

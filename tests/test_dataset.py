@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from meshes import MAKEHUMAN
 
 from core.mesh import face_frames
-from core.quadmesh import triangulate_quads
-from core.subdivide import catmull_clark
-from meshes import MAKEHUMAN
+from core.mesh.quadmesh import triangulate_quads
+from core.mesh.subdivide import catmull_clark
 from training.dataset import (
     HELD_OUT,
     REVERSIBLE_UNITS,
@@ -26,7 +26,7 @@ from training.dataset import (
 )
 from training.makehuman import load_model
 
-pytestmark = pytest.mark.skipif(not (MAKEHUMAN / "3dobjs" / "base.obj").is_file(), reason="MakeHuman assets missing")
+pytestmark = pytest.mark.usefixtures("makehuman_body")
 
 FACES = 3000
 KEYS = {

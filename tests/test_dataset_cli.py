@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import pytest
+from meshes import MAKEHUMAN
 
 from core.cli import main
-from meshes import MAKEHUMAN
 from training.dataset import make_sample, plan, write_npz
 from training.makehuman import load_model
 
-pytestmark = pytest.mark.skipif(not (MAKEHUMAN / "3dobjs" / "base.obj").is_file(), reason="MakeHuman assets missing")
+pytestmark = pytest.mark.usefixtures("makehuman_body")
 
 
 def _run(argv):

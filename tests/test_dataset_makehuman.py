@@ -3,15 +3,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from meshes import MAKEHUMAN, body_quads
 from scipy.spatial import cKDTree
 
-from core.quadmesh import quad_edges
-from core.subdivide import catmull_clark
-from meshes import MAKEHUMAN, body_quads
+from core.mesh.quadmesh import quad_edges
+from core.mesh.subdivide import catmull_clark
 from training.dataset import plan, sample_pose, sample_shape
 from training.makehuman import AGE_KNOTS, knot_weights, load_model
 
-pytestmark = pytest.mark.skipif(not (MAKEHUMAN / "3dobjs" / "base.obj").is_file(), reason="MakeHuman assets missing")
+pytestmark = pytest.mark.usefixtures("makehuman_body")
 
 NEUTRAL = dict(gender=0.5, age=0.5, muscle=0.5, weight=0.5, height=0.5, proportions=0.5,
                ethnic=dict(african=1 / 3, asian=1 / 3, caucasian=1 / 3), details={})
@@ -59,7 +59,7 @@ def test_shape_sliders_change_the_body(model):
 
 
 def _volume(V, quads):
-    from core.quadmesh import triangulate_quads
+    from core.mesh.quadmesh import triangulate_quads
 
     t = V[triangulate_quads(quads)]
     return abs(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum()) / 6

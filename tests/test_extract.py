@@ -5,12 +5,12 @@ import time
 
 import numpy as np
 import pytest
+from meshes import cube, torus
 from scipy.spatial import Delaunay
 
 from core.mesh import MeshError
-from core.quadmesh import irregular_vertices, topology_report
+from core.mesh.quadmesh import irregular_vertices, topology_report
 from core.quadrangulate.extract import ExtractResult, _rot, extract_quads, warm_up
-from meshes import cube, torus
 
 
 # ---------------------------------------------------------------- analytic integer-grid maps
@@ -361,7 +361,7 @@ def test_mesh_edge_collapsed_onto_an_integer_point_gives_one_vertex(seed):
     V, F = rectangle(8.0, 6.0, 300, seed)
     from core.mesh import edge_topology
 
-    E = edge_topology(F)["edges"]
+    E = edge_topology(F).edges
     e = E[np.argmin(np.linalg.norm(V[E].mean(1)[:, :2] - [3.0 + 0.02 * seed, 3.0], axis=1))]
     uv2 = V[:, :2].copy()
     uv2[e] = [3.0, 3.0]  # both ends of one edge on the grid point (3, 3)

@@ -1,17 +1,17 @@
-"""Creases: detection (core.features), the curvature field following them, and quad edges on them."""
+"""Creases: detection (core.mesh.features), the curvature field following them, and quad edges on them."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import trimesh
-
-from core.curvature import curvature_field
-from core.features import sharp_edges
-from core.mesh import edge_topology, validate
-from core.quadmesh import irregular_vertices, quad_edges
-from core.quadrangulate import quadrangulate
-from core.quality import hausdorff
 from meshes import cube, sphere, torus
+
+from core.fields.curvature import curvature_field
+from core.mesh import edge_topology, validate
+from core.mesh.features import sharp_edges
+from core.mesh.quadmesh import irregular_vertices, quad_edges
+from core.quadrangulate import quadrangulate
+from core.quality.report import hausdorff
 
 
 def _subdivided(mesh: trimesh.Trimesh, size: float):
@@ -25,12 +25,12 @@ def _box():
 def _creases(V, F):
     mesh = validate(V, F)
     topo = edge_topology(mesh.faces)
-    return mesh, topo, sharp_edges(mesh.vertices, topo, mesh.frames())
+    return mesh, topo, sharp_edges(mesh.vertices, topo, mesh.frames)
 
 
 def test_cube_edges_are_the_creases():
     mesh, topo, creases = _creases(*cube(8, quads=False))
-    e = mesh.vertices[topo["edges"][creases]]
+    e = mesh.vertices[topo.edges[creases]]
     on_cube_edge = lambda p: (np.isclose(np.abs(p), 0.5).sum(axis=-1) >= 2)
     assert len(creases) == 12 * 8
     assert on_cube_edge(e).all()
@@ -49,8 +49,8 @@ def test_noisy_sharp_edges_are_not_creases():
     V = V + 0.15 * h * np.random.default_rng(0).standard_normal((len(V), 1)) * n
     mesh = validate(V, F)
     topo = edge_topology(mesh.faces)
-    fr = mesh.frames()
-    ef = topo["edge_faces"]
+    fr = mesh.frames
+    ef = topo.edge_faces
     sharp = (fr.n[ef[:, 0]] * fr.n[ef[:, 1]]).sum(1) < np.cos(np.radians(50))
     assert sharp.sum() > 0
     assert len(sharp_edges(mesh.vertices, topo, fr)) == 0
@@ -59,11 +59,11 @@ def test_noisy_sharp_edges_are_not_creases():
 def test_curvature_field_follows_creases():
     mesh, topo, creases = _creases(*_box())
     ff = curvature_field(mesh)
-    e = topo["edges"][creases]
+    e = topo.edges[creases]
     d = mesh.vertices[e[:, 1]] - mesh.vertices[e[:, 0]]
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     for side in (0, 1):
-        f = topo["edge_faces"][creases, side]
+        f = topo.edge_faces[creases, side]
         u = ff.u[f] / np.linalg.norm(ff.u[f], axis=1, keepdims=True)
         v = ff.v[f] / np.linalg.norm(ff.v[f], axis=1, keepdims=True)
         off = np.degrees(np.arccos(np.clip(np.maximum(np.abs((u * d).sum(1)), np.abs((v * d).sum(1))), 0, 1)))
@@ -87,7 +87,7 @@ def test_quads_keep_the_creases(build, tolerance, max_hausdorff):
     assert set(irregular) == {3} and len(irregular[3]) == 8
     qe = quad_edges(Q)[0]
     a, b = QV[qe[:, 0]], QV[qe[:, 1]]
-    e = topo["edges"][creases]
+    e = topo.edges[creases]
     t = np.linspace(0.0, 1.0, 5)[:, None, None]
     pts = (mesh.vertices[e[:, 0]] * (1 - t) + mesh.vertices[e[:, 1]] * t).reshape(-1, 3)
     ab = b - a

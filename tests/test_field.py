@@ -1,12 +1,12 @@
-"""core.field: JSON round trip, symmetric metrics."""
+"""core.fields.frame_field: JSON round trip, symmetric metrics."""
 import json
 
 import numpy as np
 import pytest
-
-from core.field import SCHEMA, FrameField, compare, load_json, save_json
-from core.mesh import MeshError, face_frames
 from meshes import torus
+
+from core.fields.frame_field import SCHEMA, FrameField, compare, load_json, save_json
+from core.mesh import MeshError, face_frames
 
 
 @pytest.fixture

@@ -1,15 +1,16 @@
-"""A field's singular vertices (core.quadrangulate.singularities) and their place in the field JSON."""
+"""A field's singular vertices (core.fields.singularities) and their place in the field JSON."""
 from __future__ import annotations
 
 import json
 
-from core.cli import compute_field
-from core.curvature import curvature_field
-from core.field import FrameField
-from core.mesh import validate
-from core.quadrangulate import quadrangulate
-from core.quadrangulate.singularities import field_singularities
 from meshes import sphere, torus
+
+from core.fields.curvature import curvature_field
+from core.fields.frame_field import FrameField
+from core.fields.singularities import field_singularities
+from core.mesh import validate
+from core.pipeline import FieldRequest, compute_field
+from core.quadrangulate import quadrangulate
 
 
 def test_torus_field_has_no_singularities():
@@ -29,8 +30,8 @@ def test_sphere_singularities_sum_to_euler_characteristic_and_match_the_quadrang
 
 def test_computed_fields_carry_their_singularities_into_json():
     mesh = validate(*sphere(3))
-    ff = compute_field(mesh, "curvature")
+    ff = compute_field(mesh, FieldRequest("curvature"))
     obj = json.loads(json.dumps(ff.to_json()))
     assert obj["singularities"] == ff.singularities and len(obj["singularities"]) >= 8
-    again = FrameField.from_json(obj, mesh.frames())
+    again = FrameField.from_json(obj, mesh.frames)
     assert again.singularities == ff.singularities

@@ -1,10 +1,10 @@
-"""core.field_smoothing: neighbour averaging of per-face frames under the frame's symmetries."""
+"""core.fields.smoothing: neighbour averaging of per-face frames under the frame's symmetries."""
 import numpy as np
-
-from core.field import line_angle_deg, matched_errors
-from core.field_smoothing import smooth_frames
-from core.mesh import face_frames
 from meshes import grid, torus
+
+from core.fields.frame_field import line_angle_deg, matched_errors
+from core.fields.smoothing import smooth_frames
+from core.mesh import face_frames
 
 
 def _scrambled(u, v, rng):

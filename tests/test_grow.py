@@ -1,9 +1,10 @@
 """training.grow: a wider head started from a checkpoint computes the checkpoint's function."""
 import pytest
 import torch
-
-from core.network import FrameFieldNet, named_config, prepare
 from meshes import torus
+
+from core.learned.config import named_config
+from core.learned.network import FrameFieldNet, prepare
 from training.grow import load_grown
 
 

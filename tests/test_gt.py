@@ -1,15 +1,14 @@
-"""core.gt: the paper §3.1 ground truth, checked against an independent per-face computation."""
+"""core.fields.gt: the paper §3.1 ground truth, checked against an independent per-face computation."""
 import numpy as np
-import pytest
+from meshes import torus
 from scipy.spatial import Delaunay
 
-from core.field import matched_errors
-from core.gt import gt_field
+from core.fields.frame_field import matched_errors
+from core.fields.gt import gt_field
 from core.mesh import validate
-from core.quadmesh import triangulate_quads
-from core.remesh import isotropic_remesh
-from core.subdivide import catmull_clark
-from meshes import torus
+from core.mesh.quadmesh import triangulate_quads
+from core.mesh.remesh import isotropic_remesh
+from core.mesh.subdivide import catmull_clark
 
 
 def _distorted_grid(nx=6, ny=5):

@@ -5,9 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from meshes import grid, sphere, torus
 
-from core.field_smoothing import smooth_frames
-from core.infer import (
+from core.fields.smoothing import smooth_frames
+from core.learned.config import named_config
+from core.learned.infer import (
     DEFAULT_CHECKPOINT,
     SMOOTHING_PASSES,
     SMOOTHING_WEIGHT,
@@ -17,9 +19,8 @@ from core.infer import (
     resample_for_network,
     transfer,
 )
+from core.learned.network import FrameFieldNet
 from core.mesh import MeshError, TriMesh, face_frames, validate
-from core.network import FrameFieldNet, named_config
-from meshes import grid, sphere, torus
 
 torch.set_num_threads(1)
 
@@ -71,7 +72,7 @@ def test_any_resolution_gets_a_frame_per_input_face(ckpt):
     assert ff.num_faces == mesh.num_faces
     assert np.isfinite(ff.local_u).all() and np.isfinite(ff.local_v).all()
     # world vectors lie in each input face's tangent plane
-    n = mesh.frames().n
+    n = mesh.frames.n
     assert np.abs((ff.u * n).sum(1)).max() < 1e-9 and np.linalg.norm(ff.u, axis=1).min() > 0
 
 
@@ -103,7 +104,7 @@ def test_transfer_takes_the_closest_face():
     src_u[:, 0] = np.floor(face_frames(V, F).p[:, 0]) + 0.5
     fine = TriMesh(grid(8, 8, quads=False)[0] * 0.5, grid(8, 8, quads=False)[1])
     ff = transfer(V, F, src_u, src_u, fine)
-    assert np.allclose(ff.u[:, 0], np.floor(fine.frames().p[:, 0]) + 0.5)
+    assert np.allclose(ff.u[:, 0], np.floor(fine.frames.p[:, 0]) + 0.5)
     assert np.allclose(ff.u[:, 1:], 0.0)
 
 
@@ -118,7 +119,7 @@ def test_transfer_skips_a_closer_face_that_faces_the_other_way():
     src_F = np.concatenate([F, F[:, ::-1] + len(V)])
     src_u = np.where(np.arange(len(src_F))[:, None] < len(F), [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     target = TriMesh(V * 0.999 + [0.002, 0.002, 0.005], F[:, ::-1].copy())
-    assert np.all(target.frames().n[:, 2] < -0.99)
+    assert np.all(target.frames.n[:, 2] < -0.99)
     ff = transfer(src_V, src_F, src_u, src_u, target)
     assert np.allclose(ff.u, [0.0, 1.0, 0.0])
 
@@ -134,7 +135,7 @@ def test_shipped_checkpoint_loads_and_is_small():
 
 def test_cli_field_learned_with_the_default_checkpoint(tmp_path):
     from core.cli import main
-    from core.quadmesh import write_obj
+    from core.mesh.quadmesh import write_obj
 
     V, F = torus(30, 15)
     write_obj(tmp_path / "t.obj", V, F)
@@ -147,7 +148,7 @@ def test_cli_field_learned_with_the_default_checkpoint(tmp_path):
 
 def test_cli_reports_a_missing_checkpoint_in_one_line(tmp_path, capsys):
     from core.cli import main
-    from core.quadmesh import write_obj
+    from core.mesh.quadmesh import write_obj
 
     V, F = torus(12, 6)
     write_obj(tmp_path / "t.obj", V, F)
@@ -172,7 +173,7 @@ def test_a_two_triangle_plane_is_resampled_to_the_network_resolution():
 def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
     """A z-up copy of a mesh with up=(0, 0, 1) gets the y-up mesh's field, turned with it; so does
     a z-up copy facing -y (Blender's axes) with forward=(0, -1, 0)."""
-    from core.rotation import canonical_rotation, rotation_to_y
+    from core.mesh.rotation import canonical_rotation, rotation_to_y
 
     V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
     to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z
@@ -199,11 +200,11 @@ def test_a_finer_input_gets_its_transferred_patches_evened_out():
     from core.mesh import edge_topology
 
     mesh = validate(*torus(160, 64))  # 20480 faces: resampled to 8000, the field transferred back
-    ef = edge_topology(mesh.faces)["edge_faces"]
+    ef = edge_topology(mesh.faces).edge_faces
     ef = ef[(ef >= 0).all(1)]
 
     def roughness(ff):  # mean angle between neighbouring faces' frames (matched)
-        from core.field import matched_errors
+        from core.fields.frame_field import matched_errors
 
         return matched_errors(ff.u[ef[:, 0]], ff.v[ef[:, 0]], ff.u[ef[:, 1]], ff.v[ef[:, 1]])["angle_deg"].mean()
 

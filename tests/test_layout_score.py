@@ -5,11 +5,11 @@ import sys
 
 import numpy as np
 import pytest
-
-from core.quadmesh import write_obj
-from core.quadrangulate.layout_score import layout_score, median_edge_length
-from core.subdivide import catmull_clark
 from meshes import MAKEHUMAN, body_q, cube, grid, torus
+
+from core.mesh.quadmesh import write_obj
+from core.mesh.subdivide import catmull_clark
+from core.quality.layout_score import layout_score, median_edge_length
 
 
 def _rotated_in_plane(V: np.ndarray, degrees: float) -> np.ndarray:
@@ -122,7 +122,7 @@ def test_cli_missing_file_is_one_line_and_exit_2(tmp_path):
 
 def _torus_sample_with_q(path, n_major: int, n_minor: int) -> None:
     """A triangulated torus with its GT from, and its expert Q = a coarser quad torus."""
-    from core.gt import gt_field
+    from core.fields.gt import gt_field
 
     qv, qf = torus(16, 8, quads=True)
     tv, tf = torus(n_major, n_minor)

@@ -1,12 +1,11 @@
 """core.mesh: loading every format, validation errors, repairs, reference frames."""
-import io
 
 import numpy as np
 import pytest
 import trimesh
+from meshes import BASE_OBJ, sphere, torus
 
 from core.mesh import MeshError, face_frames, load, validate
-from meshes import BASE_OBJ, sphere, torus
 
 
 def _export(fmt: str) -> bytes:

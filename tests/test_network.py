@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 import torch
-
-from core.network import CONFIGS, FrameFieldNet, NetworkConfig, named_config, num_parameters, prepare
 from meshes import sphere, torus
+
+from core.learned.config import CONFIGS, NetworkConfig, named_config
+from core.learned.network import FrameFieldNet, num_parameters, prepare
 
 torch.set_num_threads(1)
 

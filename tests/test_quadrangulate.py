@@ -6,20 +6,20 @@ import sys
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from meshes import cube, grid, sphere, torus
 
-from core.curvature import curvature_field
-from core.field import FrameField, save_json
-from core.gt import gt_field
+from core.fields.curvature import curvature_field
+from core.fields.frame_field import FrameField, save_json
+from core.fields.gt import gt_field
 from core.mesh import MeshError, edge_topology, validate
-from core.quadmesh import irregular_vertices, topology_report, valences, write_obj
+from core.mesh.quadmesh import irregular_vertices, topology_report, valences, write_obj
+from core.mesh.remesh import isotropic_remesh
 from core.quadrangulate import quadrangulate
 from core.quadrangulate.energy import signed_uv_areas
 from core.quadrangulate.jacobian import rotation_powers
 from core.quadrangulate.parametrize import parametrize
 from core.quadrangulate.rounding import repair_flips, solve_rounded
-from core.quality import hausdorff
-from core.remesh import isotropic_remesh
-from meshes import cube, grid, sphere, torus
+from core.quality.report import hausdorff
 
 
 def _irregular_counts(result):
@@ -146,7 +146,7 @@ def test_parametrization_satisfies_the_extraction_contract(cube_case):
     mesh, ff = cube_case
     p = parametrize(mesh, ff)
     topo = edge_topology(mesh.faces)
-    F, E, ef = mesh.faces, topo["edges"], topo["edge_faces"]
+    F, E, ef = mesh.faces, topo.edges, topo.edge_faces
     f, g = ef[p.edges, 0], ef[p.edges, 1]
     R = rotation_powers(p.r_combed)
     t = []
@@ -177,7 +177,7 @@ def test_several_components_are_each_quadrangulated(torus_case, cube_case):
     V = np.concatenate([tm.vertices, cm.vertices + [5.0, 0.0, 0.0]])
     F = np.concatenate([tm.faces, cm.faces + len(tm.vertices)])
     mesh = validate(V, F)
-    frames = mesh.frames()
+    frames = mesh.frames
     ff = FrameField.from_world(frames, np.concatenate([tf.u, cf.u]), np.concatenate([tf.v, cf.v]))
     result = quadrangulate(mesh, ff)
     topo = _check_valid(mesh, result, hausdorff_limit=0.02)
@@ -188,7 +188,7 @@ def test_several_components_are_each_quadrangulated(torus_case, cube_case):
 def test_errors_are_mesh_errors(torus_case):
     mesh, ff = torus_case
     with pytest.raises(MeshError) as err:
-        quadrangulate(mesh, FrameField.from_world(validate(*cube(3, quads=False)).frames(), np.ones((108, 3)), np.ones((108, 3))))
+        quadrangulate(mesh, FrameField.from_world(validate(*cube(3, quads=False)).frames, np.ones((108, 3)), np.ones((108, 3))))
     assert err.value.code == "field_mismatch"
     with pytest.raises(MeshError) as err:
         quadrangulate(mesh, ff, scale=1.0, target_faces=10)

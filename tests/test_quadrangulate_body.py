@@ -1,13 +1,12 @@
 """The MakeHuman body "GTF" rebuild (issue 3): quadrangulate T with Q's GT field, compare with Q."""
-import numpy as np
 import pytest
+from meshes import MAKEHUMAN, body_q, body_triangles
 
-from core.gt import gt_field
+from core.fields.gt import gt_field
 from core.mesh import validate
 from core.quadrangulate import quadrangulate
-from core.quadrangulate.evaluate import structure_report
-from core.quality import hausdorff
-from meshes import MAKEHUMAN, body_q, body_triangles
+from core.quality.edge_flow import structure_report
+from core.quality.report import hausdorff
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not MAKEHUMAN.exists(), reason="MakeHuman assets not available")]
 

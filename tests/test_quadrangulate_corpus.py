@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +21,12 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from core.mesh import MeshError, TriMesh, edge_topology, validate  # noqa: E402
-from core.quadmesh import irregular_vertices, topology_report  # noqa: E402
-from core.quadrangulate import quadrangulate  # noqa: E402
-from core.quality import hausdorff  # noqa: E402
 from meshes import MAKEHUMAN, body_q, body_triangles, cube, sphere, torus  # noqa: E402
+
+from core.mesh import MeshError, TriMesh, edge_topology, validate  # noqa: E402
+from core.mesh.quadmesh import irregular_vertices, topology_report  # noqa: E402
+from core.quadrangulate import quadrangulate  # noqa: E402
+from core.quality.report import hausdorff  # noqa: E402
 
 #: seconds per quadrangulation stage
 TIME_LIMIT = 60.0
@@ -50,7 +51,7 @@ def _capped_cylinder():
 
 
 def _remeshed(V, F, faces: int):
-    from core.remesh import isotropic_remesh
+    from core.mesh.remesh import isotropic_remesh
 
     return isotropic_remesh(V, F, faces)
 
@@ -118,7 +119,7 @@ def _body_cut(faces: int):
     return _keep_faces(V, F, y > V[:, 1].min() + 0.25 * np.ptp(V[:, 1]))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _makehuman_sample(index: int, faces: int):
     from training.dataset import make_sample, plan
     from training.makehuman import load_model
@@ -138,14 +139,14 @@ def _dataset_sample(k: int):
 
 def _field(kind: str, mesh: TriMesh, quad_mesh=None):
     if kind == "gt":
-        from core.gt import gt_field
+        from core.fields.gt import gt_field
 
         return gt_field(mesh.vertices, mesh.faces, *quad_mesh)
     if kind == "curvature":
-        from core.curvature import curvature_field
+        from core.fields.curvature import curvature_field
 
         return curvature_field(mesh)
-    from core.infer import learned_field
+    from core.learned.infer import learned_field
 
     return learned_field(mesh)
 
@@ -206,7 +207,7 @@ def run_case(name: str) -> dict:
     V, F, quad_mesh = build()
     mesh = validate(V, F)
     field = _field(kind, mesh, quad_mesh)
-    closed_in = not (edge_topology(mesh.faces)["edge_faces"] < 0).any()
+    closed_in = not (edge_topology(mesh.faces).edge_faces < 0).any()
     t0 = time.perf_counter()
     try:
         result = quadrangulate(mesh, field, time_limit=TIME_LIMIT)
@@ -274,9 +275,9 @@ def test_a_blown_up_parametrization_is_refused_with_its_cause(monkeypatch):
     # the principal-direction field of a capsule turns once around each pole (index +1, a
     # valence-0 cone): the seamless map folds and the error says why instead of extracting millions of quads.
     # The curvature field splits such poles; without its re-solves it keeps them.
-    import core.curvature
+    import core.fields.curvature
 
-    monkeypatch.setattr(core.curvature, "MAX_SPLIT_ROUNDS", 0)
+    monkeypatch.setattr(core.fields.curvature, "MAX_SPLIT_ROUNDS", 0)
     row = run_case("capsule/curvature")
     assert row.get("error") == "parametrization_failed", row
     assert "2 singularities of index ±1" in row["detail"]

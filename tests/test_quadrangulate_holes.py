@@ -1,10 +1,10 @@
 """Hole filling in the quadrangulator's clean-up (core.quadrangulate.holes)."""
 import numpy as np
 import pytest
-
-from core.quadmesh import topology_report, triangulate_quads, valences
-from core.quadrangulate.holes import boundary_loops, fill_holes
 from meshes import cube, grid
+
+from core.mesh.quadmesh import topology_report, triangulate_quads, valences
+from core.quadrangulate.holes import boundary_loops, fill_holes
 
 
 def _patch(n: int, patch: int) -> np.ndarray:

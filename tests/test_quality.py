@@ -1,9 +1,8 @@
-"""core.quality: the quad-mesh quality report on meshes whose answers are known."""
+"""core.quality.report: the quad-mesh quality report on meshes whose answers are known."""
 import numpy as np
-import pytest
-
-from core.quality import aspect_ratios, corner_angles_deg, hausdorff, histogram, quality_report
 from meshes import cube, grid, torus
+
+from core.quality.report import aspect_ratios, corner_angles_deg, hausdorff, histogram, quality_report
 
 
 def test_unit_grid_is_perfect():

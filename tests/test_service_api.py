@@ -7,14 +7,13 @@ import time
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-
-from core.quadmesh import obj_text
 from meshes import torus
+from service_helpers import assert_glb_reloads, assert_quad_obj, error_of, make_settings, wait_for_job, wait_until_running
+from service_inputs import BAD_INPUTS, obj_bytes, small_torus
+
 from service.app import create_app
 from service.settings import Settings
 from service.store import JobStore
-from service_helpers import assert_glb_reloads, assert_quad_obj, error_of, make_settings, wait_for_job, wait_until_running
-from service_inputs import BAD_INPUTS, obj_bytes, small_torus
 
 QUAD_TORUS = (24, 12)  # 576 triangles: under the sync limit of these tests
 

@@ -7,14 +7,13 @@ import signal
 import subprocess
 import time
 
-import httpx
 import pytest
 from fastapi.testclient import TestClient
-
-from service.app import create_app
 from service_helpers import assert_quad_obj, make_settings, wait_for_job
 from service_inputs import obj_bytes, small_torus
 from service_server import QUADFIELD, REPO, free_port, service_env, stop, wait_until
+
+from service.app import create_app
 
 pytestmark = pytest.mark.slow
 REDIS = shutil.which("redis-server")

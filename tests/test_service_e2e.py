@@ -7,7 +7,6 @@ from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
-
 from meshes import body_triangles
 from service_helpers import assert_glb_reloads, assert_quad_obj, wait_for_job, wait_until_running
 from service_inputs import obj_bytes, small_torus

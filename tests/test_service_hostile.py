@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-
 from meshes import cube, torus
+from service_helpers import error_of, make_settings, wait_for_job
+from service_inputs import obj_bytes, small_torus
+
 from service.app import create_app
 from service.errors import ERROR_CODES
 from service.middleware import SyncAdmission
-from service_helpers import error_of, make_settings, wait_for_job
-from service_inputs import obj_bytes, small_torus
 
 REPO = Path(__file__).resolve().parents[1]
 LIBRARY_WORDS = ("NoneType", "subscriptable", "reshape", "Traceback", "numpy", "object has no attribute")

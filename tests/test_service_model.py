@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import pytest
 from fastapi.testclient import TestClient
+from service_helpers import make_settings, wait_for_job
+from service_inputs import small_torus
 
 from service.app import create_app
 from service.settings import REPO_ROOT
-from service_helpers import make_settings, wait_for_job
-from service_inputs import small_torus
 
 SHIPPED = REPO_ROOT / "models" / "default.pt"
 
@@ -41,7 +41,7 @@ def test_shipped_checkpoint_serves_learned_fields(tmp_path):
         V, F = torus(16, 8, quads=False)
         z_up = c.post("/v1/fields?method=learned&up=0,0,1", files={"file": ("m.obj", obj_bytes(V[:, [0, 2, 1]] * [1, -1, 1], F))})
         assert z_up.status_code == 200
-        from core.field import matched_errors
+        from core.fields.frame_field import matched_errors
 
         turn = lambda key, body: np.asarray(body[key])[:, [0, 2, 1]] * [1, -1, 1]  # noqa: E731
         ang = matched_errors(np.asarray(z_up.json()["u"]), np.asarray(z_up.json()["v"]), turn("u", r.json()), turn("v", r.json()))["angle_deg"]

@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
-
-from service.app import create_app
 from service_helpers import make_settings
 from service_server import live_server
+
+from service.app import create_app
 
 pytestmark = pytest.mark.slow
 

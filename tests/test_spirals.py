@@ -3,9 +3,9 @@ import time
 
 import numpy as np
 import pytest
-
-from core.spirals import one_rings, spirals, triangle_spirals, vertex_spirals
 from meshes import grid, sphere, torus
+
+from core.learned.spirals import one_rings, spirals, triangle_spirals, vertex_spirals
 
 
 def _directed_edges(F):

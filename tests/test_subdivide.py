@@ -1,9 +1,9 @@
-"""core.subdivide: Catmull–Clark on closed and open quad meshes."""
+"""core.mesh.subdivide: Catmull–Clark on closed and open quad meshes."""
 import numpy as np
-
-from core.quadmesh import irregular_vertices, topology_report
-from core.subdivide import catmull_clark
 from meshes import body_quads, cube, grid, torus
+
+from core.mesh.quadmesh import irregular_vertices, topology_report
+from core.mesh.subdivide import catmull_clark
 
 
 def _irregular_counts(Q, n):

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
-from core.gt import gt_field
 from meshes import torus
-from core.network import prepare
+
+from core.fields.gt import gt_field
+from core.learned.network import prepare
 from training.samples import augment, load_sample, manifest_hash, split_files
 from training.train import TrainOptions, train
 
@@ -157,6 +157,20 @@ def test_torchrun_trains_with_ddp_on_cpu(dataset, tmp_path):
     torch.load(out / "best.pt", weights_only=True)
 
 
+@pytest.mark.slow
+def test_torchrun_stops_every_rank_at_max_steps(dataset, tmp_path):
+    """--max-steps inside a later epoch: every rank leaves the epoch loop, none waits in an all-reduce."""
+    out = tmp_path / "ddp-max"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "core.cli",
+           "train", "--data", str(dataset), "--out", str(out), "--epochs", "4", "--epoch-steps", "2", "--max-steps", "3",
+           "--lr", "1e-3", "--faces-per-step", "100", "--no-progress"]
+    proc = subprocess.run(cmd, cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    log = json.loads((out / "log.json").read_text())
+    assert [r["step"] for r in log] == [2, 3]
+
+
 def test_evaluate_writes_metrics_for_both_methods(dataset, tmp_path):
     from training.evaluate import evaluate
 
@@ -178,8 +192,8 @@ def test_evaluate_writes_metrics_for_both_methods(dataset, tmp_path):
 
 def test_evaluate_with_tilt_turns_mesh_and_gt_together(dataset, tmp_path):
     """The curvature baseline is geometric, so a tilted copy scores the same; the tilt is exact."""
-    from training.evaluate import evaluate, tilted
     from core.mesh import TriMesh
+    from training.evaluate import evaluate, tilted
 
     run = tmp_path / "run"
     train(TrainOptions(data=str(dataset), out=str(run), epochs=1, epoch_steps=1, lr=1e-3, faces_per_step=100, progress=False))

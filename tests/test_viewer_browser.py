@@ -19,11 +19,11 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-
-from core.quadmesh import write_obj
 from meshes import body_triangles
-from service import routes_viewer
 from service_server import live_server
+
+from core.mesh.quadmesh import write_obj
+from service import routes_viewer
 
 pytestmark = pytest.mark.slow
 

@@ -1,20 +1,19 @@
 """The viewer's server side: GET / (built page or build instructions), /assets/*, and GET /v1/jobs/{id}/input."""
 from __future__ import annotations
 
-import time
-
 import re
+import time
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from meshes import torus
+from service_helpers import make_settings
+from service_inputs import obj_bytes
 
 from core.mesh import load
 from service import routes_viewer
 from service.app import create_app
-from service_helpers import make_settings
-from service_inputs import obj_bytes
-from meshes import torus
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ One sample (paper §4): a shaped and posed body, Q = one Catmull–Clark step of
 steps; Q' is triangulated, decimated (pyfqmr quadrics) to a few times F, isotropically remeshed
 (gpytoolbox Botsch–Kobbelt) and decimated to exactly F faces -> T''. Remeshing moves every
 vertex, so no edge of Q or Q' survives (checked per sample). The GT field of T'' comes from Q
-(core.gt). Units stay MakeHuman's decimetres.
+(core.fields.gt). Units stay MakeHuman's decimetres.
 
 Splits are by subject (one set of shape sliders): val and test subjects come from held-out
 age × weight rectangles no training subject touches, and val/test poses come from sources
@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from core.gt import gt_field
+from core.fields.gt import gt_field
 from core.mesh import MeshError, edge_topology
-from core.quadmesh import quad_edges, triangulate_quads
-from core.remesh import decimate, edge_length_for_faces
-from core.subdivide import catmull_clark
+from core.mesh.quadmesh import quad_edges, triangulate_quads
+from core.mesh.remesh import decimate, edge_length_for_faces
+from core.mesh.subdivide import catmull_clark
 from training.makehuman import ETHNICS, MakeHuman, load_model
 
 VERSION = 2  # 2: a BVH frame is used at most once per subject
@@ -191,7 +191,7 @@ def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
 
 def is_closed_manifold(faces: np.ndarray) -> bool:
     topo = edge_topology(faces)
-    return len(topo["edges"]) * 2 == 3 * len(faces) and not (topo["edge_faces"] < 0).any()
+    return len(topo.edges) * 2 == 3 * len(faces) and not (topo.edge_faces < 0).any()
 
 
 def decimate_manifold(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
@@ -239,7 +239,7 @@ def surviving_edges(tri_V: np.ndarray, tri_F: np.ndarray, ref_V: np.ndarray, ref
     ref_tris = triangulate_quads(ref_quads)
     d2, _, _ = igl.point_mesh_squared_distance(tri_V, ref_V, ref_tris)
     near = np.sqrt(np.asarray(d2)) <= tol
-    edges = edge_topology(tri_F)["edges"]
+    edges = edge_topology(tri_F).edges
     cand = edges[near[edges[:, 0]] & near[edges[:, 1]]]
     if len(cand) == 0:
         return 0

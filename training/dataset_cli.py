@@ -54,7 +54,7 @@ def _faces(text: str) -> int:
 
 
 def _cmd_build(args) -> int:
-    from core.cli import CliError
+    from core.errors import CliError
     from training.dataset import build_dataset
 
     if not Path(args.makehuman).is_dir():
@@ -68,7 +68,7 @@ def _cmd_build(args) -> int:
 
 
 def _cmd_show(args) -> int:
-    from core.cli import CliError
+    from core.errors import CliError
 
     path = Path(args.sample)
     if not path.is_file():

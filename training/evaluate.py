@@ -1,10 +1,10 @@
 """`quadfield evaluate`: Table-1 metrics of the learned field and the curvature baseline.
 
 Both fields are computed on the same faces of every sample of a split (the learned
-one through :func:`core.infer.learned_field`, the path users take) and compared to
-the sample's ground truth with :func:`core.field.matched_errors`; errors are pooled
+one through :func:`core.learned.infer.learned_field`, the path users take) and compared to
+the sample's ground truth with :func:`core.fields.frame_field.matched_errors`; errors are pooled
 over all faces. Where the samples store the expert's quad mesh Q, each field is also
-quadrangulated and the quad mesh scored against Q (:mod:`core.quadrangulate.layout_score`),
+quadrangulated and the quad mesh scored against Q (:mod:`core.quality.layout_score`),
 since the layout is what users see. Writes metrics.json, metrics.md and angle_cdf.png
 (paper Fig. 10).
 """
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from core.field import FrameField, matched_errors, summarize_errors
-from core.infer import DEFAULT_CHECKPOINT, SMOOTHING_PASSES, learned_field, load_checkpoint
+from core.fields.frame_field import FrameField, matched_errors, summarize_errors
+from core.learned.infer import DEFAULT_CHECKPOINT, SMOOTHING_PASSES, learned_field, load_checkpoint
 from core.mesh import MeshError, TriMesh
-from core.rotation import axis_rotation
+from core.mesh.rotation import axis_rotation
 from training.samples import manifest_hash, split_files
 
 #: paper Table 1 (Dielen et al. 2021, DFAUST test set), for reference beside ours
@@ -66,7 +66,7 @@ def score_layout(mesh: TriMesh, ff: FrameField, expert: tuple[np.ndarray, np.nda
     """Layout score (JSON) of the quad mesh of ``mesh`` along ``ff`` against the expert's quads;
     ``{"error": ...}`` where the quadrangulation fails, so a split is scored to its end."""
     from core.quadrangulate import quadrangulate
-    from core.quadrangulate.layout_score import layout_score
+    from core.quality.layout_score import layout_score
 
     try:
         result = quadrangulate(mesh, ff, target_faces=layout_faces(mesh, len(expert[1])))
@@ -104,7 +104,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     methods = METHODS if baseline else METHODS[:1]
     passes = SMOOTHING_PASSES if smoothing else 0
     if baseline:
-        from core.curvature import curvature_field
+        from core.fields.curvature import curvature_field
     pooled: dict[str, dict[str, list]] = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in methods}
     layouts: dict[str, list[dict]] = {m: [] for m in methods}
     seconds = {m: 0.0 for m in methods}

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 
 import torch
 
+from training.loss_names import LOSS_NAMES
+
 EPS = 1e-12
-LOSS_NAMES = ("vm-rel", "vm-abs", "cc-rel", "cc-abs")
 
 
 def _unit(a: torch.Tensor) -> torch.Tensor:
@@ -56,7 +57,7 @@ class FrameLoss:
     size_weight: float = 1.0
 
     @classmethod
-    def named(cls, name: str, kappa: float = 1.0, size_weight: float = 1.0) -> "FrameLoss":
+    def named(cls, name: str, kappa: float = 1.0, size_weight: float = 1.0) -> FrameLoss:
         if name not in LOSS_NAMES:
             raise ValueError(f"unknown loss '{name}'; choose one of {', '.join(LOSS_NAMES)}")
         d, s = name.split("-")

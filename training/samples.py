@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from core.network import MeshInput, prepare
-from core.rotation import axis_rotation
-from core.spirals import spirals
+from core.learned.network import MeshInput, prepare
+from core.learned.spirals import spirals
+from core.mesh.rotation import axis_rotation
 
 SPLITS = ("train", "val", "test")
 
@@ -119,11 +119,11 @@ def augment(sample: Sample, max_degrees: float, generator: torch.Generator, spir
 
     Frames rotate with the mesh, so the targets' local coordinates stay valid as they
     are (rotating the world GT vectors and re-expressing them gives the same numbers).
-    A uniform scale needs no augmentation: :func:`core.network.prepare` normalises the
+    A uniform scale needs no augmentation: :func:`core.learned.network.prepare` normalises the
     mesh to unit area, so the network never sees the input's scale.
 
     With a ``spiral_reference``, the spirals are recomputed to start along the reference
-    direction *after* the rotation, as :func:`core.network.prepare` does for a tilted
+    direction *after* the rotation, as :func:`core.learned.network.prepare` does for a tilted
     input at inference; keeping the unrotated spirals would teach the network a spiral
     order that tilted test bodies never have.
     """

@@ -23,10 +23,12 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
+from torch import nn
 from tqdm import tqdm
 
-from core.field import matched_errors, summarize_errors
-from core.network import FrameFieldNet, named_config, num_parameters
+from core.fields.frame_field import matched_errors, summarize_errors
+from core.learned.config import NetworkConfig, named_config
+from core.learned.network import FrameFieldNet, num_parameters
 from training.grow import load_grown
 from training.losses import FrameLoss
 from training.samples import SampleCache, augment, manifest_hash, split_files
@@ -122,13 +124,43 @@ def validate(model: FrameFieldNet, files: list[Path], cache: SampleCache, loss_f
 
 
 def train(options: TrainOptions) -> dict:
-    """Run training; returns the best validation metrics (rank 0) and writes the run folder."""
+    """Run training; returns the best validation metrics (rank 0) and writes the run folder.
+
+    Every rank runs the same epochs and steps and stops at the same ``max_steps``; only rank 0
+    validates and writes files.
+    """
     torch.set_num_threads(max(1, options.threads))
     rank, world, device = _dist_env()
     torch.manual_seed(options.seed + rank)
     gen = torch.Generator().manual_seed(options.seed + rank)
     rng = np.random.default_rng(options.seed + rank)
+    config, model, net = _build_model(options, device, world)
+    loss_fn = FrameLoss.named(options.loss, options.kappa, options.size_weight)
+    opt = torch.optim.Adam(model.parameters(), lr=options.lr, betas=(0.9, 0.999))
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=options.lr_decay)
+    cache = SampleCache(config.spiral_length, config.spiral_reference)
+    run = _RunLog(Path(options.out), options, config, model, world) if rank == 0 else None
+    step = 0
+    try:
+        for epoch in range(1, options.epochs + 1):
+            train_files, val_files = _epoch_files(options)
+            order = _epoch_order(rng, len(train_files), options, rank, world)
+            step, train_loss = _train_epoch(net, loss_fn, opt, cache, gen, config, options, device, train_files, order, step, epoch, run)
+            sched.step()
+            if run is not None:
+                run.end_epoch(model, loss_fn, cache, device, epoch, step, train_loss, opt.param_groups[0]["lr"], train_files, val_files)
+            if options.max_steps and step >= options.max_steps:
+                break  # on every rank: a rank that went on would wait for the others in its next all-reduce
+    finally:
+        if run is not None:
+            run.close()
+        if world > 1:
+            dist.destroy_process_group()
+    return run.best if run is not None else {"mean_angle_deg": math.inf}
 
+
+def _build_model(options: TrainOptions, device: torch.device, world: int) -> tuple[NetworkConfig, FrameFieldNet, nn.Module]:
+    """The named network with the options' overrides, optionally grown from ``init``; DDP-wrapped on several ranks."""
     overrides = {}
     if options.no_global:
         overrides["use_global"] = False
@@ -146,99 +178,106 @@ def train(options: TrainOptions) -> dict:
         ckpt = torch.load(options.init, map_location="cpu", weights_only=True)
         load_grown(model, ckpt["state_dict"])
     model.to(device)
-    net = model
-    if world > 1:
-        from torch.nn.parallel import DistributedDataParallel
+    if world == 1:
+        return config, model, model
+    from torch.nn.parallel import DistributedDataParallel
 
-        net = DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    loss_fn = FrameLoss.named(options.loss, options.kappa, options.size_weight)
-    opt = torch.optim.Adam(model.parameters(), lr=options.lr, betas=(0.9, 0.999))
-    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=options.lr_decay)
-    cache = SampleCache(config.spiral_length, config.spiral_reference)
+    return config, model, DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
 
-    out = Path(options.out)
-    is_main = rank == 0
-    if is_main:
+
+def _epoch_files(options: TrainOptions) -> tuple[list[Path], list[Path]]:
+    """(train, val) sample files, read anew each epoch: the dataset may still be growing."""
+    if options.val_data:
+        train_files, val_files = split_files(options.data, "train"), split_files(options.val_data, "val")
+    else:
+        train_files, val_files = _split_for_training(options.data)
+    for extra in options.extra_data:
+        train_files = train_files + split_files(extra, "train")
+    if options.max_train:
+        train_files = train_files[: options.max_train]
+    if not train_files:
+        raise FileNotFoundError(f"no training samples found under {options.data}")
+    return train_files, val_files
+
+
+def _epoch_order(rng: np.random.Generator, n: int, options: TrainOptions, rank: int, world: int) -> np.ndarray:
+    """This rank's sample indices for one epoch: a permutation (repeated to ``epoch_steps``), an equal share per rank."""
+    order = rng.permutation(n)
+    if options.epoch_steps:
+        reps = -(-options.epoch_steps * world // n)
+        order = np.concatenate([rng.permutation(n) for _ in range(reps)])[: options.epoch_steps * world]
+    if world > 1:  # equal share per process so every rank takes the same number of steps
+        per = len(order) // world
+        order = order[rank * per : (rank + 1) * per]
+    return order
+
+
+def _train_epoch(net, loss_fn, opt, cache, gen, config, options, device, train_files, order, step, epoch, run) -> tuple[int, float]:
+    """One pass over ``order``; returns the step count after it and the mean training loss."""
+    running, count = 0.0, 0
+    bar = tqdm(order, desc=f"epoch {epoch}", disable=not (options.progress and run is not None), leave=False)
+    for idx in bar:
+        s = cache.try_get(train_files[idx])
+        if s is None:
+            continue
+        mesh = augment(s, options.rotate_degrees, gen, config.spiral_reference).to(device)
+        ids = torch.randperm(s.mesh.num_faces, generator=gen)[: options.faces_per_step]
+        loss = loss_fn(net(mesh, ids.to(device)), s.target[ids].to(device))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        step += 1
+        running += float(loss.detach())
+        count += 1
+        if run is not None and step % 20 == 0:
+            bar.set_postfix(loss=f"{running / count:.4f}")
+            run.step(step, epoch, running / count)
+        if options.max_steps and step >= options.max_steps:
+            break
+    return step, running / max(count, 1)
+
+
+class _RunLog:
+    """Rank 0's files: options.json, steps.csv, log.json/csv, last.pt and best.pt, and the best metrics so far."""
+
+    def __init__(self, out: Path, options: TrainOptions, config: NetworkConfig, model: FrameFieldNet, world: int):
+        self.out, self.options = out, options
         out.mkdir(parents=True, exist_ok=True)
-        (out / "options.json").write_text(json.dumps({**asdict(options), "network": config.to_dict(), "parameters": num_parameters(model), "world_size": world}, indent=2))
-    log: list[dict] = []
-    best = {"mean_angle_deg": math.inf}
-    best_val_files: list[Path] = []
-    step = 0
-    started = time.time()
-    steps_csv = open(out / "steps.csv", "a", newline="") if is_main else None
-    if steps_csv is not None and steps_csv.tell() == 0:
-        steps_csv.write("step,epoch,loss,seconds\n")
-    try:
-        for epoch in range(1, options.epochs + 1):
-            # re-read the manifest each epoch: the dataset may still be growing
-            if options.val_data:
-                train_files, val_files = split_files(options.data, "train"), split_files(options.val_data, "val")
-            else:
-                train_files, val_files = _split_for_training(options.data)
-            for extra in options.extra_data:
-                train_files = train_files + split_files(extra, "train")
-            if options.max_train:
-                train_files = train_files[: options.max_train]
-            if not train_files:
-                raise FileNotFoundError(f"no training samples found under {options.data}")
-            order = rng.permutation(len(train_files))
-            if options.epoch_steps:
-                reps = -(-options.epoch_steps * world // len(order))
-                order = np.concatenate([rng.permutation(len(train_files)) for _ in range(reps)])[: options.epoch_steps * world]
-            if world > 1:
-                # equal share per process so every rank takes the same number of steps
-                per = len(order) // world
-                order = order[rank * per : (rank + 1) * per]
-            running, count = 0.0, 0
-            bar = tqdm(order, desc=f"epoch {epoch}", disable=not (options.progress and is_main), leave=False)
-            for idx in bar:
-                s = cache.try_get(train_files[idx])
-                if s is None:
-                    continue
-                mesh = augment(s, options.rotate_degrees, gen, config.spiral_reference).to(device)
-                ids = torch.randperm(s.mesh.num_faces, generator=gen)[: options.faces_per_step]
-                pred = net(mesh, ids.to(device))
-                loss = loss_fn(pred, s.target[ids].to(device))
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                step += 1
-                running += float(loss.detach())
-                count += 1
-                if is_main and step % 20 == 0:
-                    bar.set_postfix(loss=f"{running / count:.4f}")
-                    steps_csv.write(f"{step},{epoch},{running / count:.6f},{time.time() - started:.1f}\n")
-                    steps_csv.flush()
-                if options.max_steps and step >= options.max_steps:
-                    break
-            sched.step()
-            if not is_main:
-                continue
-            metrics = validate(model, val_files, cache, loss_fn, device) if val_files else {}
-            if val_files != best_val_files:
-                # a new validation set (the dataset grew): earlier scores are not comparable
-                best, best_val_files = {"mean_angle_deg": math.inf}, val_files
-            record = {"epoch": epoch, "step": step, "train_loss": running / max(count, 1), "lr": opt.param_groups[0]["lr"],
-                      "seconds": round(time.time() - started, 1), "train_samples": len(train_files), "val_samples": len(val_files),
-                      **{f"val_{k}": v for k, v in metrics.items()}}
-            log.append(record)
-            _write_logs(out, log)
-            # one manifest hash per dataset, "+"-joined when extra datasets were added
-            data_hash = "+".join(manifest_hash(d) for d in (options.data, *options.extra_data))
-            save_checkpoint(out / "last.pt", model, metrics, data_hash, options, epoch, step)
-            if metrics and metrics["mean_angle_deg"] < best["mean_angle_deg"]:
-                best = {**metrics, "epoch": epoch, "step": step}
-                save_checkpoint(out / "best.pt", model, metrics, data_hash, options, epoch, step)
-            print(json.dumps(record), flush=True)
-            if options.max_steps and step >= options.max_steps:
-                break
-    finally:
-        if steps_csv is not None:
-            steps_csv.close()
-        if world > 1:
-            dist.destroy_process_group()
-    return best
+        described = {**asdict(options), "network": config.to_dict(), "parameters": num_parameters(model), "world_size": world}
+        (out / "options.json").write_text(json.dumps(described, indent=2))
+        self.log: list[dict] = []
+        self.best: dict = {"mean_angle_deg": math.inf}
+        self.best_val_files: list[Path] = []
+        self.started = time.time()
+        self.steps_csv = open(out / "steps.csv", "a", newline="")
+        if self.steps_csv.tell() == 0:
+            self.steps_csv.write("step,epoch,loss,seconds\n")
+
+    def step(self, step: int, epoch: int, loss: float) -> None:
+        self.steps_csv.write(f"{step},{epoch},{loss:.6f},{time.time() - self.started:.1f}\n")
+        self.steps_csv.flush()
+
+    def end_epoch(self, model, loss_fn, cache, device, epoch, step, train_loss, lr, train_files, val_files) -> None:
+        """Validate, log the epoch, write last.pt and (when it is the best) best.pt."""
+        metrics = validate(model, val_files, cache, loss_fn, device) if val_files else {}
+        if val_files != self.best_val_files:
+            # a new validation set (the dataset grew): earlier scores are not comparable
+            self.best, self.best_val_files = {"mean_angle_deg": math.inf}, val_files
+        record = {"epoch": epoch, "step": step, "train_loss": train_loss, "lr": lr,
+                  "seconds": round(time.time() - self.started, 1), "train_samples": len(train_files), "val_samples": len(val_files),
+                  **{f"val_{k}": v for k, v in metrics.items()}}
+        self.log.append(record)
+        _write_logs(self.out, self.log)
+        # one manifest hash per dataset, "+"-joined when extra datasets were added
+        data_hash = "+".join(manifest_hash(d) for d in (self.options.data, *self.options.extra_data))
+        save_checkpoint(self.out / "last.pt", model, metrics, data_hash, self.options, epoch, step)
+        if metrics and metrics["mean_angle_deg"] < self.best["mean_angle_deg"]:
+            self.best = {**metrics, "epoch": epoch, "step": step}
+            save_checkpoint(self.out / "best.pt", model, metrics, data_hash, self.options, epoch, step)
+        print(json.dumps(record), flush=True)
+
+    def close(self) -> None:
+        self.steps_csv.close()
 
 
 def _split_for_training(data: str) -> tuple[list[Path], list[Path]]:

@@ -4,11 +4,11 @@ from __future__ import annotations
 import argparse
 import json
 
-from training.losses import LOSS_NAMES
+from training.loss_names import LOSS_NAMES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from core.network import CONFIGS
+    from core.learned.config import CONFIGS
 
     p = sub.add_parser("train", help="train the frame-field network on a dataset built by `quadfield dataset`")
     p.add_argument("--data", required=True, help="dataset directory with manifest.json")
@@ -60,9 +60,11 @@ def _cmd_train(args) -> int:
     from training.train import TrainOptions, train
 
     options = TrainOptions(
-        data=args.data, val_data=args.val_data, extra_data=tuple(args.extra_data), out=args.out, config=args.config, epochs=args.epochs, loss=args.loss, kappa=args.kappa,
+        data=args.data, val_data=args.val_data, extra_data=tuple(args.extra_data), out=args.out, config=args.config, epochs=args.epochs,
+        loss=args.loss, kappa=args.kappa,
         size_weight=args.size_weight, lr=args.lr, lr_decay=args.lr_decay, faces_per_step=args.faces_per_step,
-        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference, local_frame=args.local_frame, init=args.init, head_widths=args.head_widths,
+        rotate_degrees=args.rotate, no_global=args.no_global, no_local=args.no_local, spiral_reference=args.spiral_reference,
+        local_frame=args.local_frame, init=args.init, head_widths=args.head_widths,
         max_train=args.max_train, max_steps=args.max_steps, epoch_steps=args.epoch_steps, threads=args.threads, seed=args.seed,
         progress=not args.no_progress,
     )

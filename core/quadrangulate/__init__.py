@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.field import FrameField
+from core.fields.frame_field import FrameField
 from core.mesh import MeshError, TriMesh
 
 __all__ = ["QuadResult", "quadrangulate"]
@@ -39,11 +39,11 @@ def quadrangulate(
     lengths; ``scale`` multiplies them; ``target_faces`` picks the multiplier that gives about
     that many quads. ``time_limit`` (seconds) applies to every stage separately.
     """
-    from core.quadmesh import irregular_vertices
+    from core.fields.singularities import singularity_records
+    from core.mesh.quadmesh import irregular_vertices
     from core.quadrangulate.cleanup import check_parametrization, clean
     from core.quadrangulate.extract import extract_quads
     from core.quadrangulate.parametrize import StageClock, parametrize
-    from core.quadrangulate.singularities import singularity_records
 
     clock = StageClock(time_limit)
     param = parametrize(mesh, field, scale=scale, target_faces=target_faces, clock=clock)

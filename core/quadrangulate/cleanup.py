@@ -12,10 +12,9 @@ import igl
 import numpy as np
 
 from core.mesh import MeshError
-from core.quadmesh import topology_report
+from core.mesh.quadmesh import topology_report
 from core.quadrangulate.fragments import drop_fragments
 from core.quadrangulate.holes import fill_holes
-
 
 #: a parametrization is refused when its integer grid holds more than this many times the quads the field asks for
 MAX_GRID_GROWTH = 4.0

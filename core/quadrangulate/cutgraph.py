@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from core.quadrangulate.matching import EdgeMatching
+from core.fields.matching import EdgeMatching
 
 
 @dataclass
@@ -23,7 +23,7 @@ class CutGraph:
     combing: np.ndarray  # (m,) quarter turns applied to each face's frame
     r_combed: np.ndarray  # (k,) combed matching per interior edge of the EdgeMatching
     is_cut: np.ndarray  # (k,) bool, interior edge on the pruned cut
-    chains: list  # per chain: dict(edges=[matching ids], dirs=[+1 lo->hi / -1], start, end)
+    chains: list[CutChain]
     nodes: np.ndarray  # vertex ids of the cut's nodes
     tree_components: int
 
@@ -117,7 +117,17 @@ def build_cut(num_vertices: int, num_faces: int, edges: np.ndarray, m: EdgeMatch
     return CutGraph(combing, r_combed, is_cut, chains, nodes, ncomp)
 
 
-def _chains(num_vertices: int, lo: np.ndarray, hi: np.ndarray, is_cut: np.ndarray, special: np.ndarray) -> tuple[list, np.ndarray]:
+@dataclass(frozen=True)
+class CutChain:
+    """A maximal path of the cut between two nodes: matching ids ``edges``, ``dirs`` +1 where it runs lo->hi, else -1."""
+
+    edges: np.ndarray
+    dirs: np.ndarray
+    start: int
+    end: int
+
+
+def _chains(num_vertices: int, lo: np.ndarray, hi: np.ndarray, is_cut: np.ndarray, special: np.ndarray) -> tuple[list[CutChain], np.ndarray]:
     """Split the cut into maximal paths between nodes (degree != 2 or special vertices)."""
     cut = np.nonzero(is_cut)[0]
     deg = np.bincount(np.concatenate([lo[cut], hi[cut]]), minlength=num_vertices)
@@ -129,7 +139,7 @@ def _chains(num_vertices: int, lo: np.ndarray, hi: np.ndarray, is_cut: np.ndarra
     used = np.zeros(len(lo), dtype=bool)
     chains = []
 
-    def walk(start: int, first: int) -> dict:
+    def walk(start: int, first: int) -> CutChain:
         ids, dirs, v, e = [], [], start, first
         while True:
             used[e] = True
@@ -138,10 +148,10 @@ def _chains(num_vertices: int, lo: np.ndarray, hi: np.ndarray, is_cut: np.ndarra
             dirs.append(1 if forward else -1)
             v = int(hi[e] if forward else lo[e])
             if node[v]:
-                return {"edges": np.asarray(ids), "dirs": np.asarray(dirs), "start": start, "end": v}
+                return CutChain(np.asarray(ids), np.asarray(dirs), start, v)
             nxt = [x for x in incident[v] if not used[x]]
             if not nxt:  # closed loop back to the start vertex
-                return {"edges": np.asarray(ids), "dirs": np.asarray(dirs), "start": start, "end": v}
+                return CutChain(np.asarray(ids), np.asarray(dirs), start, v)
             e = nxt[0]
 
     for v in np.nonzero(node)[0].tolist():

@@ -82,7 +82,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
 
     t0 = time.perf_counter()
     pa, pb, ka, kb, plen, piece_problems = K.pieces(
-        F, UV, area < -AREA_TOL, topo["face_edges"], edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot,
+        F, UV, area < -AREA_TOL, topo.face_edges, edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot,
         nbr_t, fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["en_lam"],
         nodes["edge0"], nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
     )
@@ -201,14 +201,14 @@ def _local_edge_index(F: np.ndarray, face_edges: np.ndarray, ne: int) -> np.ndar
 def _edge_transitions(F: np.ndarray, UV: np.ndarray, topo: dict) -> dict:
     """Per edge: canonical face cf (corner cl starts its run of the edge), the other face of
     (-1 on the boundary, corner ol starts its run), and the transition (r, t) from cf to of."""
-    ef = topo["edge_faces"]
+    ef = topo.edge_faces
     ne = len(ef)
-    uses = np.bincount(topo["face_edges"].ravel(), minlength=ne)
+    uses = np.bincount(topo.face_edges.ravel(), minlength=ne)
     if (uses > 2).any():
         raise MeshError("non_manifold", "Extraction needs a manifold mesh; an edge has more than two triangles.")
     if ((uses == 2) & (ef < 0).any(1)).any():
         raise MeshError("not_oriented", "Extraction needs consistently oriented triangles; two neighbours disagree.")
-    local = _local_edge_index(F, topo["face_edges"], ne)
+    local = _local_edge_index(F, topo.face_edges, ne)
     first = np.where(ef[:, 0] >= 0, 0, 1)
     cf = ef[np.arange(ne), first]
     cl = local[np.arange(ne), first]

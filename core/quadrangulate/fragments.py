@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from core.quadmesh import face_components
+from core.mesh.quadmesh import face_components
 
 #: a quad piece on the same input piece as a larger one is a fragment below this share of the larger one's quads
 FRAGMENT_SHARE = 0.05

@@ -201,7 +201,7 @@ def _hole_test(tv: np.ndarray, tf: np.ndarray, distance: float):
 
 
     topo = edge_topology(tf)
-    bnd = topo["edges"][(topo["edge_faces"] < 0).any(axis=1)]
+    bnd = topo.edges[(topo.edge_faces < 0).any(axis=1)]
     if len(bnd) == 0:
         return lambda points: True
     # the input boundary sampled densely enough that point distances stand for segment distances

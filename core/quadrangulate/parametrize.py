@@ -13,10 +13,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from core.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
-from core.field import FrameField
-from core.mesh import MeshError, TriMesh, boundary_vertex_mask, edge_topology
-from core.quadrangulate import energy, jacobian, matching
+from core.fields import matching
+from core.fields.frame_field import FrameField
+from core.fields.frame_matrices import frame_matrices
+from core.mesh import EdgeTopology, MeshError, TriMesh
+from core.mesh.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
+from core.quadrangulate import energy, jacobian
 from core.quadrangulate.cutgraph import build_cut
 from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
 from core.quadrangulate.seamless import build_system
@@ -83,13 +85,13 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     report: dict = {}
 
     clock.start("jacobian")
-    frames = mesh.frames()
-    topo = edge_topology(F)
-    A, counts = jacobian.frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
+    frames = mesh.frames
+    topo = mesh.topology
+    A, counts = frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
     report.update(counts)
-    ef = topo["edge_faces"]
+    ef = topo.edge_faces
     bnd_edges = np.nonzero((ef < 0).any(axis=1))[0]
-    boundary_vertex = boundary_vertex_mask(topo, len(V))
+    boundary_vertex = mesh.boundary_vertices
     creases = aligned_creases(V, topo, frames, A)
     report["aligned_crease_edges"] = int(len(creases))
     iso_edges = np.concatenate([bnd_edges, creases])
@@ -124,7 +126,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
 
     clock.start("cut_graph")
-    cut = build_cut(len(V), len(F), topo["edges"], m, singular, boundary_vertex)
+    cut = build_cut(len(V), len(F), topo.edges, m, singular, boundary_vertex)
     report["cut_edges"] = int(cut.is_cut.sum())
     report["cut_nodes"] = int(len(cut.nodes))
     target = jacobian.combed_frames(A, cut.combing) * s
@@ -162,7 +164,8 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
         fl = np.nonzero(flips)[0]
         extra = (FLIP_WEIGHT - 1.0) * weight[fl]
         weight[fl] *= FLIP_WEIGHT
-        dK, drhs = reduce_system(system.S, *energy.wedge_normal_equations(grads[fl], area[fl], system.wedge_of_corner[fl], n_wedges, target[fl], extra, align[fl]))
+        normal = energy.wedge_normal_equations(grads[fl], area[fl], system.wedge_of_corner[fl], n_wedges, target[fl], extra, align[fl])
+        dK, drhs = reduce_system(system.S, *normal)
         stiffened, rhs = (stiffened + dK).tocsr(), rhs + drhs
         # the same size correction as the rounded solution (it is linear in the right-hand side)
         z2 = solve_perturbed(factor, K, stiffened, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
@@ -178,8 +181,8 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     return Parametrization(uv=uv, r_combed=cut.r_combed, edges=m.edge, singular=sing, index4=index4[sing], scale=s, report=report)
 
 
-def aligned_creases(V: np.ndarray, topo: dict, frames, A: np.ndarray) -> np.ndarray:
-    """Crease edges (core.features) that the field follows in both faces, within CREASE_ALIGN_DEG,
+def aligned_creases(V: np.ndarray, topo: EdgeTopology, frames, A: np.ndarray) -> np.ndarray:
+    """Crease edges (core.mesh.features) that the field follows in both faces, within CREASE_ALIGN_DEG,
     where at least MIN_CHAIN_EDGES of their chain do: they get integer iso-lines, so quads keep
     the crease instead of cutting it (a few stray aligned edges on a smooth surface do not)."""
     creases, chain = crease_chains(V, topo, frames)
@@ -187,7 +190,7 @@ def aligned_creases(V: np.ndarray, topo: dict, frames, A: np.ndarray) -> np.ndar
         return creases
     ok = np.ones(len(creases), dtype=bool)
     for side in (0, 1):
-        faces = topo["edge_faces"][creases, side]
+        faces = topo.edge_faces[creases, side]
         offset = jacobian.line_offsets(A, faces, edge_directions(V, topo, frames, creases, faces))
         ok &= np.abs(offset) < np.radians(CREASE_ALIGN_DEG)
     aligned_per_chain = np.bincount(chain[ok], minlength=int(chain.max()) + 1)

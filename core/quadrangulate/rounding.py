@@ -12,7 +12,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from core.cholesky import Factor
+from core.linalg.cholesky import Factor
 
 #: share of the still-free integer unknowns rounded per round
 BATCH_FRACTION = 0.125
@@ -37,7 +37,7 @@ def solve_rounded(
     check_time=lambda: None,
     size_of=None,
     target_size: float | None = None,
-) -> tuple[np.ndarray, "callable", Factor, dict]:
+) -> tuple[np.ndarray, callable, Factor, dict]:
     """Minimise with the unknowns from ``n_y`` on integer; returns z, ``resolve``, the K_yy factor, a report.
 
     ``resolve(w)`` gives z for other integer values w (one solve with the same factor; a

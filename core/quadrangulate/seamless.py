@@ -22,10 +22,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from core.fields.matching import EdgeMatching
 from core.quadrangulate.cutgraph import CutGraph
 from core.quadrangulate.isolines import iso_constraints
 from core.quadrangulate.jacobian import rotation_powers
-from core.quadrangulate.matching import EdgeMatching
 
 _I = np.eye(2)
 
@@ -71,13 +71,13 @@ class _Expr(dict):
         cur = self.get(var)
         self[var] = mat.copy() if cur is None else cur + mat
 
-    def scaled(self, mat) -> "_Expr":
+    def scaled(self, mat) -> _Expr:
         return _Expr({k: mat @ v for k, v in self.items()})
 
-    def pruned(self) -> "_Expr":
+    def pruned(self) -> _Expr:
         return _Expr({k: v for k, v in self.items() if np.abs(v).max() > 1e-9})
 
-    def substituted(self, subs: dict) -> "_Expr":
+    def substituted(self, subs: dict) -> _Expr:
         """This combination with every variable that has a substitution replaced by it, pruned."""
         out = _Expr()
         for var, mat in self.items():
@@ -106,7 +106,7 @@ def build_system(
     their directions ``iso_dirs`` in the first face's basis) must lie on integer iso-lines:
     boundary edges and the creases the field follows."""
     n = len(V)
-    edges = topo["edges"]
+    edges = topo.edges
     report: dict = {}
     W, n_w = wedges(F, edges, m, cut.is_cut)
     singular = index4 != 0
@@ -116,13 +116,13 @@ def build_system(
     chain_of = np.full(len(m.f), -1, dtype=np.int64)
     dir_of = np.zeros(len(m.f), dtype=np.int64)
     for c, ch in enumerate(cut.chains):
-        chain_of[ch["edges"]] = c
-        dir_of[ch["edges"]] = ch["dirs"]
+        chain_of[ch.edges] = c
+        dir_of[ch.edges] = ch.dirs
     n_c = len(cut.chains)
     rho_c = np.zeros(n_c, dtype=np.int64)
     mismatched = 0
     for c, ch in enumerate(cut.chains):
-        vals = np.where(ch["dirs"] > 0, cut.r_combed[ch["edges"]], -cut.r_combed[ch["edges"]]) % 4
+        vals = np.where(ch.dirs > 0, cut.r_combed[ch.edges], -cut.r_combed[ch.edges]) % 4
         rho_c[c] = vals[0]
         mismatched += int((vals != vals[0]).sum())
     report["chain_rotation_mismatches"] = mismatched
@@ -342,8 +342,8 @@ def _eliminate(constraints: dict[int, _Expr], cut: CutGraph, singular: np.ndarra
     """
     adjacency: dict[int, list[tuple[int, int]]] = {}
     for c, ch in enumerate(cut.chains):
-        adjacency.setdefault(ch["start"], []).append((c, ch["end"]))
-        adjacency.setdefault(ch["end"], []).append((c, ch["start"]))
+        adjacency.setdefault(ch.start, []).append((c, ch.end))
+        adjacency.setdefault(ch.end, []).append((c, ch.start))
     nodes = list(adjacency)
     # roots: a singular node of index ±1/4 where possible
     preference = sorted(nodes, key=lambda p: (not singular[p], index4[p] % 2 == 0, p))

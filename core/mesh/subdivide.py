@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse import coo_matrix
 
-from core.mesh import unique_pairs
+from core.mesh.trimesh import unique_pairs
 
 
 def catmull_clark(vertices: np.ndarray, quads: np.ndarray, steps: int = 1) -> tuple[np.ndarray, np.ndarray]:

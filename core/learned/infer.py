@@ -2,7 +2,7 @@
 
 Any input resolution: the mesh is resampled (isotropic remesh) to the network's
 training resolution unless it is already close to it, the network predicts a
-frame per resampled face, the frames are lightly smoothed (core.field_smoothing: the
+frame per resampled face, the frames are lightly smoothed (core.fields.smoothing: the
 network predicts each face on its own), and each input face takes the frame of the
 resampled face closest to its barycenter (one facing the same way), projected into its
 own tangent plane and expressed in its own local frame; on an input finer than the
@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from core.field import FrameField
-from core.field_smoothing import smooth_frames
+from core.fields.frame_field import FrameField
+from core.fields.smoothing import smooth_frames
+from core.learned.config import NetworkConfig
+from core.learned.network import FrameFieldNet, prepare
 from core.mesh import MeshError, TriMesh, face_frames
-from core.network import FrameFieldNet, NetworkConfig, prepare
-from core.rotation import canonical_rotation
+from core.mesh.rotation import canonical_rotation
 
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "default.pt"
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "default.pt"
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
 #: inputs within this factor of the network's face count are used as they are
 RESOLUTION_TOLERANCE = 1.35
@@ -32,7 +33,7 @@ TRANSFER_MAX_TURN_DEG = 60.0
 TRANSFER_CANDIDATES = 16
 #: passes of neighbour averaging of the predicted frames, and how far each pass pulls a frame, picked on
 #: the validation split (d-r10h4 checkpoint, 40 meshes: raw 6.72° / 50.9 % under 4.35°; 3 × 0.5 6.26° / 55.0 %;
-#: 2 × 0.5, 4 × 0.5, 2 × 0.7 within 0.02°; matching-weighted neighbours, see core.field_smoothing)
+#: 2 × 0.5, 4 × 0.5, 2 × 0.7 within 0.02°; matching-weighted neighbours, see core.fields.smoothing)
 SMOOTHING_PASSES = 3
 SMOOTHING_WEIGHT = 0.5
 
@@ -72,7 +73,7 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
     n = mesh.num_faces
     if target_faces / RESOLUTION_TOLERANCE <= n <= target_faces * RESOLUTION_TOLERANCE:
         return mesh.vertices, mesh.faces
-    from core.remesh import isotropic_remesh
+    from core.mesh.remesh import isotropic_remesh
 
     try:
         V, F = isotropic_remesh(mesh.vertices, mesh.faces, target_faces)
@@ -103,7 +104,7 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
     import igl
     from scipy.spatial import cKDTree
 
-    frames = mesh.frames()
+    frames = mesh.frames
     src_vertices = np.ascontiguousarray(src_vertices, np.float64)
     src_faces = np.ascontiguousarray(src_faces, np.int64)
     _, idx, _ = igl.point_mesh_squared_distance(np.ascontiguousarray(frames.p), src_vertices, src_faces)
@@ -138,7 +139,7 @@ def learned_field(
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:
-        return FrameField.from_world(mesh.frames(), u, v)
+        return FrameField.from_world(mesh.frames, u, v)
     field = transfer(V, F, u, v, mesh)
     if mesh.num_faces <= len(F):
         return field

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.mesh import MeshError, unique_pairs
+from core.errors import MeshError
+from core.mesh.trimesh import unique_pairs
 
 
 def polygons_to_quads(vertices: np.ndarray, polygons: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:

@@ -1,20 +1,18 @@
-"""Load, validate and normalise triangle meshes; per-face reference frames.
+"""Read a mesh file (OBJ, PLY, STL, OFF, GLB/glTF), validate and normalise it into a :class:`TriMesh`.
 
-Everything downstream (fields, network, quadrangulator, service) works on a
-:class:`TriMesh`: float64 vertices, int64 triangles, manifold edges, no NaNs.
 Bad input raises :class:`MeshError` with a machine-readable ``code`` and a
-sentence a person can act on.
+sentence a person can act on; what is safe to repair is repaired and counted.
 """
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from core.errors import MeshError
-from core.sniff import sniff
+from core.mesh.sniff import sniff
+from core.mesh.trimesh import TriMesh, face_frames, unique_pairs
 
 SUPPORTED_FORMATS = ("obj", "ply", "stl", "off", "glb", "gltf")
 DEFAULT_MAX_FACES = 2_000_000
@@ -22,68 +20,6 @@ DEFAULT_MAX_FACES = 2_000_000
 MAX_COORDINATE = 1e100
 #: zero-area faces are dropped silently only while they are at most this share of all faces
 MAX_DEGENERATE_FRACTION = 0.01
-
-
-@dataclass
-class TriMesh:
-    """A validated triangle mesh plus a report of what loading repaired."""
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    report: dict = field(default_factory=dict)
-
-    @property
-    def num_faces(self) -> int:
-        return int(len(self.faces))
-
-    def frames(self) -> "FaceFrames":
-        return face_frames(self.vertices, self.faces)
-
-    def bbox_diagonal(self) -> float:
-        return float(np.linalg.norm(self.vertices.max(0) - self.vertices.min(0)))
-
-    def to_trimesh(self):
-        import trimesh
-
-        return trimesh.Trimesh(self.vertices, self.faces, process=False)
-
-
-@dataclass
-class FaceFrames:
-    """Per-face orthonormal frames: barycenter p, x along edge v0->v1, normal n, y = n × x."""
-
-    p: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    n: np.ndarray
-    area: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.p)
-
-    def take(self, index: np.ndarray) -> "FaceFrames":
-        """Frames of the faces in ``index`` (fancy indexing)."""
-        return FaceFrames(self.p[index], self.x[index], self.y[index], self.n[index], self.area[index])
-
-    def to_local(self, vectors: np.ndarray) -> np.ndarray:
-        """World (m,3) vectors -> (m,2) coordinates in (x, y); the normal part is dropped."""
-        return np.stack([(vectors * self.x).sum(1), (vectors * self.y).sum(1)], axis=1)
-
-    def to_world(self, local: np.ndarray) -> np.ndarray:
-        """(m,2) coordinates in (x, y) -> (m,3) tangent vectors."""
-        return local[:, :1] * self.x + local[:, 1:2] * self.y
-
-
-def face_frames(vertices: np.ndarray, faces: np.ndarray) -> FaceFrames:
-    """Reference frame of every triangle (DESIGN.md, "Frame field conventions")."""
-    v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
-    e = v1 - v0
-    cross = np.cross(e, v2 - v0)
-    double_area = np.linalg.norm(cross, axis=1)
-    n = cross / np.maximum(double_area, 1e-300)[:, None]
-    x = e / np.maximum(np.linalg.norm(e, axis=1), 1e-300)[:, None]
-    y = np.cross(n, x)
-    return FaceFrames(p=(v0 + v1 + v2) / 3.0, x=x, y=y, n=n, area=0.5 * double_area)
 
 
 def detect_format(name: str | None) -> str:
@@ -338,46 +274,3 @@ def _orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, int]:
     out = faces.copy()
     out[sel] = out[sel][:, [0, 2, 1]]
     return out, int(sel.sum())
-
-
-def unique_pairs(pairs: np.ndarray, return_inverse: bool = False, return_counts: bool = False):
-    """``np.unique(pairs, axis=0, ...)`` for (k,2) non-negative integer rows, ~20x faster.
-
-    One int64 key per row (a·n + b) sorts exactly like the rows, so the result and its
-    order are the same as np.unique's.
-    """
-    pairs = np.asarray(pairs, dtype=np.int64)
-    n = np.int64(pairs.max() + 1) if len(pairs) else np.int64(1)
-    res = np.unique(pairs[:, 0] * n + pairs[:, 1], return_inverse=return_inverse, return_counts=return_counts)
-    keys, extra = (res[0], list(res[1:])) if isinstance(res, tuple) else (res, [])
-    if return_inverse:
-        extra[0] = extra[0].reshape(-1)
-    rows = np.stack([keys // n, keys % n], axis=1)
-    return (rows, *extra) if extra else rows
-
-
-def edge_topology(faces: np.ndarray) -> dict:
-    """Unique undirected edges of a triangle mesh and, per edge, its one or two faces.
-
-    Returns ``edges`` (E,2) sorted pairs, ``edge_faces`` (E,2): slot 0 the face that
-    runs the edge low->high, slot 1 the face that runs it high->low, -1 where absent
-    (boundary), and ``face_edges`` (m,3): edge k of face f joins corners k and k+1.
-    """
-    m = len(faces)
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    und = np.sort(directed, axis=1)
-    edges, edge_id = unique_pairs(und, return_inverse=True)
-    edge_faces = np.full((len(edges), 2), -1, dtype=np.int64)
-    face_of = np.repeat(np.arange(m), 3)
-    forward = directed[:, 0] == und[:, 0]
-    # the face that traverses the edge low->high goes in slot 0, the other in slot 1
-    edge_faces[edge_id[forward], 0] = face_of[forward]
-    edge_faces[edge_id[~forward], 1] = face_of[~forward]
-    return {"edges": edges, "edge_faces": edge_faces, "face_edges": edge_id.reshape(m, 3)}
-
-
-def boundary_vertex_mask(topo: dict, num_vertices: int) -> np.ndarray:
-    """(n,) bool: vertices on a boundary edge, from :func:`edge_topology`'s result."""
-    mask = np.zeros(num_vertices, dtype=bool)
-    mask[topo["edges"][(topo["edge_faces"] < 0).any(axis=1)].ravel()] = True
-    return mask

@@ -1,4 +1,4 @@
-"""Numba kernels for solves with an explicit sparse factor P A Pᵀ = L D Lᵀ (see :mod:`core.cholesky`).
+"""Numba kernels for solves with an explicit sparse factor P A Pᵀ = L D Lᵀ (see :mod:`core.linalg.cholesky`).
 
 L is unit lower triangular, its strict part in CSC arrays (Lp, Li, Lx). Every row index i of
 column j of L is an ancestor of j in the elimination tree (parent[j] = the smallest such i),

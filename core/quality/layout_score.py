@@ -13,8 +13,8 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from core.quadmesh import irregular_vertices, quad_edges, triangulate_quads
-from core.quadrangulate.evaluate import edge_flow_angles
+from core.mesh.quadmesh import irregular_vertices, quad_edges, triangulate_quads
+from core.quality.edge_flow import edge_flow_angles
 
 #: singularity match radii, in expert median edge lengths
 SINGULARITY_RADII = (2.0, 4.0)

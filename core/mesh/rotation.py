@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.mesh import MeshError
+from core.errors import MeshError
 
 
 def axis_rotation(axis: np.ndarray, radians: float) -> np.ndarray:

@@ -51,11 +51,11 @@ class FrameField:
         return self.frames.to_world(self.local_v)
 
     @classmethod
-    def from_world(cls, frames: FaceFrames, u: np.ndarray, v: np.ndarray, singularities=None) -> "FrameField":
+    def from_world(cls, frames: FaceFrames, u: np.ndarray, v: np.ndarray, singularities=None) -> FrameField:
         """Project world vectors into each face's tangent plane and store them locally."""
         return cls(frames, frames.to_local(np.asarray(u, float)), frames.to_local(np.asarray(v, float)), list(singularities or []))
 
-    def scaled(self, factor: float) -> "FrameField":
+    def scaled(self, factor: float) -> FrameField:
         return FrameField(self.frames, self.local_u * factor, self.local_v * factor, list(self.singularities))
 
     def to_json(self) -> dict:
@@ -72,7 +72,7 @@ class FrameField:
         return obj
 
     @classmethod
-    def from_json(cls, obj: dict, frames: FaceFrames) -> "FrameField":
+    def from_json(cls, obj: dict, frames: FaceFrames) -> FrameField:
         """Read a field for the mesh whose frames are given; world vectors are authoritative.
 
         Every part is checked (types, counts, finite values, non-parallel frames, singularity

@@ -15,7 +15,7 @@ import pymetis
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from core import ldl_kernels as kernels
+from core.linalg import ldl_kernels as kernels
 
 #: columns of B per forward substitution in :meth:`Factor.inverse_form` (they share each pass
 #: over L; wider blocks reach more rows)

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from core.mesh import FaceFrames
+from core.mesh.trimesh import EdgeTopology, FaceFrames
 
 #: an interior edge is sharp when its two face normals differ by more than this
 FEATURE_ANGLE_DEG = 60.0
@@ -21,23 +21,23 @@ CHAIN_TURN_DEG = 30.0
 MIN_CHAIN_EDGES = 5
 
 
-def sharp_edges(vertices: np.ndarray, topo: dict, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> np.ndarray:
-    """Ids (into ``topo["edges"]``) of the crease edges: sharp interior edges in straight chains.
+def sharp_edges(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> np.ndarray:
+    """Ids (into ``topo.edges``) of the crease edges: sharp interior edges in straight chains.
 
     ``topo`` is :func:`core.mesh.edge_topology` of the faces ``frames`` was built from.
     """
     return crease_chains(vertices, topo, frames, angle_deg)[0]
 
 
-def crease_chains(vertices: np.ndarray, topo: dict, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> tuple[np.ndarray, np.ndarray]:
+def crease_chains(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> tuple[np.ndarray, np.ndarray]:
     """(crease edge ids, chain label of each): see :func:`sharp_edges`."""
-    ef = topo["edge_faces"]
+    ef = topo.edge_faces
     interior = np.nonzero((ef >= 0).all(axis=1))[0]
     cos = (frames.n[ef[interior, 0]] * frames.n[ef[interior, 1]]).sum(1)
     sharp = interior[cos < np.cos(np.radians(angle_deg))]
     if len(sharp) == 0:
         return sharp, sharp
-    e = topo["edges"][sharp]
+    e = topo.edges[sharp]
     k = len(sharp)
     vert = e.ravel()
     eid = np.repeat(np.arange(k), 2)
@@ -59,8 +59,8 @@ def crease_chains(vertices: np.ndarray, topo: dict, frames: FaceFrames, angle_de
     return sharp[keep], label[keep]
 
 
-def edge_directions(vertices: np.ndarray, topo: dict, frames: FaceFrames, edge_ids: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def edge_directions(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, edge_ids: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(k,2) direction of each edge in the (x, y) basis of the matching face."""
-    e = topo["edges"][edge_ids]
+    e = topo.edges[edge_ids]
     d = vertices[e[:, 1]] - vertices[e[:, 0]]
     return np.stack([(d * frames.x[faces]).sum(1), (d * frames.y[faces]).sum(1)], axis=1)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.quadmesh import irregular_vertices, topology_report, triangulate_quads
+from core.mesh.quadmesh import irregular_vertices, topology_report, triangulate_quads
 
 #: histogram bin edges; values beyond the last edge are counted in the last bin
 ANGLE_DEVIATION_BINS_DEG = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0, 90.0, 180.0)
@@ -114,7 +114,7 @@ def quality_report(
 ) -> dict:
     """Full report (JSON-ready) of a quad mesh made from the triangle mesh (tri_vertices, tri_faces).
 
-    Irregular vertices follow :func:`core.quadmesh.irregular_vertices` (interior valence != 4,
+    Irregular vertices follow :func:`core.mesh.quadmesh.irregular_vertices` (interior valence != 4,
     boundary valence not 2 or 3); ``topology`` says whether the result is closed and manifold.
     """
     quad_vertices = np.asarray(quad_vertices, float).reshape(-1, 3)

@@ -14,9 +14,9 @@ from __future__ import annotations
 import igl
 import numpy as np
 
-from core.field import FrameField
+from core.fields.frame_field import FrameField
 from core.mesh import face_frames
-from core.quadmesh import triangulate_quads
+from core.mesh.quadmesh import triangulate_quads
 
 
 def _line_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

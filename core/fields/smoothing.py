@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.field import line_angle_deg
+from core.fields.frame_field import line_angle_deg
 from core.mesh import edge_topology, face_frames
 
 
@@ -29,9 +29,9 @@ def smooth_frames(
         return u, v
     vertices = np.asarray(vertices, np.float64)
     topo = edge_topology(np.asarray(faces, np.int64))
-    inner = (topo["edge_faces"] >= 0).all(axis=1)
-    pairs = topo["edge_faces"][inner]
-    ends = topo["edges"][inner]
+    inner = (topo.edge_faces >= 0).all(axis=1)
+    pairs = topo.edge_faces[inner]
+    ends = topo.edges[inner]
     axis = vertices[ends[:, 1]] - vertices[ends[:, 0]]
     axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-300)
     normal = face_frames(vertices, np.asarray(faces, np.int64)).n

@@ -13,11 +13,11 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
-from core.cholesky import Factor
-from core.features import edge_directions, sharp_edges
-from core.field import FrameField
-from core.mesh import FaceFrames, MeshError, TriMesh, edge_topology
-from core.quadrangulate.singularities import field_singularities
+from core.fields.frame_field import FrameField
+from core.fields.singularities import field_singularities
+from core.linalg.cholesky import Factor
+from core.mesh import EdgeTopology, FaceFrames, MeshError, TriMesh
+from core.mesh.features import edge_directions, sharp_edges
 
 #: weight of following principal directions relative to smoothness, where anisotropy is high
 CURVATURE_WEIGHT = 1.0
@@ -81,15 +81,15 @@ def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np
 def smooth_cross_field(
     mesh: TriMesh,
     frames: FaceFrames,
-    topo: dict,
+    topo: EdgeTopology,
     target: np.ndarray,
     weight: np.ndarray,
 ) -> np.ndarray:
     """Per-face angle θ_f of the smoothest cross field close to ``target`` (4th powers) with ``weight``.
 
-    ``topo`` is ``core.mesh.edge_topology(mesh.faces)``.
+    ``topo`` is ``mesh.topology``.
     """
-    edges, ef = topo["edges"], topo["edge_faces"]
+    edges, ef = topo.edges, topo.edge_faces
     interior = (ef >= 0).all(axis=1)
     e_int, f, g = edges[interior], ef[interior, 0], ef[interior, 1]
     d = mesh.vertices[e_int[:, 1]] - mesh.vertices[e_int[:, 0]]
@@ -131,9 +131,9 @@ def tangent_targets(frames: FaceFrames, faces: np.ndarray, directions: np.ndarra
     return target, mask
 
 
-def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tuple[np.ndarray, np.ndarray]:
+def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology) -> tuple[np.ndarray, np.ndarray]:
     """(faces, directions) the field must follow: boundary edges in their face, crease lines in both faces."""
-    ef = topo["edge_faces"]
+    ef = topo.edge_faces
     boundary = np.nonzero((ef < 0).any(axis=1))[0]
     b_faces = ef[boundary].max(axis=1)
     creases = sharp_edges(mesh.vertices, topo, frames)
@@ -142,7 +142,7 @@ def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: dict) -> tup
     return faces, edge_directions(mesh.vertices, topo, frames, np.concatenate([boundary, creases, creases]), faces)
 
 
-def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: dict, h: float) -> np.ndarray:
+def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology, h: float) -> np.ndarray:
     """Per-face edge length: ``h``, or less next to edges where the surface turns sharply.
 
     A quad whose vertices lie a half edge length s/2 on either side of an edge with turning
@@ -151,7 +151,7 @@ def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: dict, h: float)
     small quads keep the quad mesh within :data:`CHORD_TOLERANCE` of the diagonal; elsewhere the
     size stays ``h``. Sizes grow away from the turn by at most :data:`SIZE_GRADATION` per face.
     """
-    ef = topo["edge_faces"]
+    ef = topo.edge_faces
     inner = (ef >= 0).all(axis=1)
     f, g = ef[inner, 0], ef[inner, 1]
     cos_turn = np.clip((frames.n[f] * frames.n[g]).sum(axis=1), -1.0, 1.0)
@@ -189,10 +189,10 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
     h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
-    frames = mesh.frames()
+    frames = mesh.frames
     target, confidence = principal_targets(mesh, frames)
     weight = CURVATURE_WEIGHT * confidence
-    topo = edge_topology(mesh.faces)
+    topo = mesh.topology
     b_target, b_mask = tangent_targets(frames, *constrained_directions(mesh, frames, topo))
     target = np.where(b_mask, b_target, target)
     weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)

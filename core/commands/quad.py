@@ -33,28 +33,25 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_quad(args) -> int:
-    from core.cli import compute_field
-    from core.field import load_json
+    from core.fields.frame_field import load_json
     from core.mesh import MeshError, load
-    from core.quadmesh import write_obj
-    from core.quadrangulate import quadrangulate
+    from core.mesh.quadmesh import write_obj
+    from core.pipeline import FieldRequest, QuadRequest, run
 
     if not str(args.output).lower().endswith(".obj"):
         raise MeshError("invalid_parameter", "The output must be an .obj file (OBJ keeps quads).")
     mesh = load(args.input)
-    if args.field:
-        ff = load_json(args.field, mesh.frames())
-    else:
-        ff = compute_field(mesh, args.method or "learned", args.checkpoint, up=args.up, forward=args.forward)
-    result = quadrangulate(mesh, ff, scale=args.scale, target_faces=args.target_faces, time_limit=args.time_limit)
-    write_obj(args.output, result.vertices, result.quads)
+    given = load_json(args.field, mesh.frames) if args.field else None
+    out = run(mesh, FieldRequest(args.method or "learned", args.checkpoint, up=args.up, forward=args.forward),
+              QuadRequest(args.scale, args.target_faces, args.time_limit, quality=False), given_field=given)
+    write_obj(args.output, out.vertices, out.quads)
     if args.report:
         with open(args.report, "w") as fh:
-            json.dump(result.report, fh, indent=1)
-    checks = result.report["checks"]
+            json.dump(out.report, fh, indent=1)
+    checks = out.report["checks"]
     print(
-        f"{result.report['faces']} quads, {result.report['vertices']} vertices, "
-        f"{len(result.report['singularities'])} singularities, {result.report['flipped_triangles']} flipped triangles, "
+        f"{out.report['faces']} quads, {out.report['vertices']} vertices, "
+        f"{len(out.report['singularities'])} singularities, {out.report['flipped_triangles']} flipped triangles, "
         f"closed={checks['closed']} manifold={checks['manifold_edges']} -> {args.output}"
     )
     return 0
@@ -62,14 +59,14 @@ def _cmd_quad(args) -> int:
 
 def _read_quads(path: str, group: str | None = None):
     from core.mesh import read_obj_polygons
-    from core.quadmesh import polygons_to_quads
+    from core.mesh.quadmesh import polygons_to_quads
 
     vertices, polygons, _ = read_obj_polygons(path, groups={group} if group else None)
     return polygons_to_quads(vertices, polygons)
 
 
 def _cmd_score(args) -> int:
-    from core.quadrangulate.layout_score import layout_score
+    from core.quality.layout_score import layout_score
 
     score = layout_score(*_read_quads(args.input), *_read_quads(args.expert, args.expert_group))
     print(json.dumps(score.to_json(), indent=2))

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.field import line_angle_deg
-from core.gt import quad_frames_at
-from core.quadmesh import irregular_vertices, quad_edges
+from core.fields.frame_field import line_angle_deg
+from core.fields.gt import quad_frames_at
+from core.mesh.quadmesh import irregular_vertices, quad_edges
 
 
 def edge_flow_angles(vertices: np.ndarray, quads: np.ndarray, ref_vertices: np.ndarray, ref_quads: np.ndarray) -> np.ndarray:

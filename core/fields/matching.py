@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.mesh import FaceFrames
+from core.mesh import EdgeTopology, FaceFrames
 
 
 @dataclass
@@ -43,8 +43,8 @@ def _unit(vec: np.ndarray) -> np.ndarray:
     return vec / np.maximum(np.linalg.norm(vec, axis=1, keepdims=True), 1e-300)
 
 
-def compute_matchings(V: np.ndarray, frames: FaceFrames, topo: dict, A: np.ndarray) -> EdgeMatching:
-    edges, ef = topo["edges"], topo["edge_faces"]
+def compute_matchings(V: np.ndarray, frames: FaceFrames, topo: EdgeTopology, A: np.ndarray) -> EdgeMatching:
+    edges, ef = topo.edges, topo.edge_faces
     interior = np.nonzero((ef >= 0).all(axis=1))[0]
     f, g = ef[interior, 0], ef[interior, 1]
     d = V[edges[interior, 1]] - V[edges[interior, 0]]
@@ -80,11 +80,11 @@ def angle_defects(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return 2 * np.pi - total
 
 
-def vertex_indices(V: np.ndarray, F: np.ndarray, topo: dict, A: np.ndarray, m: EdgeMatching, boundary_vertex: np.ndarray) -> tuple[np.ndarray, float]:
+def vertex_indices(V: np.ndarray, F: np.ndarray, topo: EdgeTopology, A: np.ndarray, m: EdgeMatching, boundary_vertex: np.ndarray) -> tuple[np.ndarray, float]:
     """Index·4 (integer) of every vertex (0 on the boundary) and the largest rounding residual."""
     theta = cross_angles(A)
     d = wrap(theta[m.f] - theta[m.g] - m.rho - m.r * (np.pi / 2))
-    lo, hi = topo["edges"][m.edge, 0], topo["edges"][m.edge, 1]
+    lo, hi = topo.edges[m.edge, 0], topo.edges[m.edge, 1]
     total = angle_defects(V, F)
     # counter-clockwise around lo the edge is crossed from g to f, around hi from f to g
     np.add.at(total, lo, d)

@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.mesh import face_frames
-
+from core.mesh.trimesh import face_frames
 
 #: edges longer than this many target edge lengths are bisected before remeshing
 LONG_EDGE = 8.0

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.field import FrameField
-from core.mesh import TriMesh, boundary_vertex_mask, edge_topology
-from core.quadrangulate import jacobian, matching
+from core.fields import matching
+from core.fields.frame_field import FrameField
+from core.fields.frame_matrices import frame_matrices
+from core.mesh import TriMesh
 
 
 def singularity_records(vertices: np.ndarray, singular: np.ndarray, index4: np.ndarray) -> list[dict]:
@@ -23,11 +24,11 @@ def singularity_records(vertices: np.ndarray, singular: np.ndarray, index4: np.n
 
 def field_singularities(mesh: TriMesh, ff: FrameField) -> list[dict]:
     """Interior vertices where the field's index (accumulated matchings + angle defect) is not 0."""
-    frames = mesh.frames()
-    topo = edge_topology(mesh.faces)
-    A, _ = jacobian.frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
+    frames = mesh.frames
+    topo = mesh.topology
+    A, _ = frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
     m = matching.compute_matchings(mesh.vertices, frames, topo, A)
-    boundary_vertex = boundary_vertex_mask(topo, len(mesh.vertices))
+    boundary_vertex = mesh.boundary_vertices
     index4, _ = matching.vertex_indices(mesh.vertices, mesh.faces, topo, A, m, boundary_vertex)
     singular = np.nonzero(index4)[0]
     return singularity_records(mesh.vertices, singular, index4[singular])

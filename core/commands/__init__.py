@@ -1,0 +1,1 @@
+"""The core commands of the ``quadfield`` command line, one module per group."""

@@ -1,0 +1,114 @@
+"""The one pipeline: mesh -> frame field -> quad mesh -> quality report.
+
+The command line (``quadfield field``, ``quadfield quad``), the service's worker and the
+benchmarks all call :func:`compute_field` and :func:`run`, so a request means the same
+thing wherever it is made. The learned method's modules (torch) are imported only when
+that method is asked for.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.errors import MeshError
+from core.fields.frame_field import FrameField
+from core.mesh import TriMesh
+
+METHODS = ("learned", "curvature")
+
+#: progress(stage, fraction of the whole run at which the stage starts)
+Progress = Callable[[str, float], None]
+#: (stage, progress fraction at its start) in the order :func:`run` runs them, after loading (0.0)
+STAGES = (("field", 0.1), ("quadrangulate", 0.35), ("quality", 0.9))
+
+
+@dataclass
+class FieldRequest:
+    """Which field to compute when none is given: the method and its options."""
+
+    method: str = "learned"
+    checkpoint: str | None = None
+    edge_length: float | None = None
+    #: the mesh's up and facing directions for the learned method (None: y-up, facing +z)
+    up: list[float] | None = None
+    forward: list[float] | None = None
+
+
+@dataclass
+class QuadRequest:
+    """The quad mesh's size (at most one of ``scale`` and ``target_faces``) and the per-stage time limit."""
+
+    scale: float | None = None
+    target_faces: int | None = None
+    time_limit: float | None = None
+    quality: bool = True
+
+
+@dataclass
+class PipelineOutput:
+    """The field, and when asked for, the quad mesh (vertices (k,3), quads (q,4)), its report and its quality."""
+
+    field: FrameField
+    vertices: np.ndarray | None = None
+    quads: np.ndarray | None = None
+    report: dict = field(default_factory=dict)
+    quality: dict | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def compute_field(mesh: TriMesh, request: FieldRequest) -> FrameField:
+    """Frame field of a loaded mesh by the named method, with its singular vertices."""
+    if request.method == "curvature":
+        from core.fields.curvature import curvature_field
+
+        return curvature_field(mesh, edge_length=request.edge_length)  # it finds its singularities anyway
+    if request.method != "learned":
+        raise MeshError("invalid_parameter", f"Unknown field method '{request.method}'; use one of {', '.join(METHODS)}.")
+    from core.fields.singularities import field_singularities
+    from core.learned.infer import learned_field
+
+    ff = learned_field(mesh, checkpoint=request.checkpoint, up=request.up, forward=request.forward)
+    ff.singularities = field_singularities(mesh, ff)
+    return ff
+
+
+def run(
+    mesh: TriMesh,
+    field_request: FieldRequest,
+    quad_request: QuadRequest | None,
+    given_field: FrameField | None = None,
+    progress: Progress = lambda stage, fraction: None,
+) -> PipelineOutput:
+    """The given field (or the requested one), then, with a ``quad_request``, the quad mesh and its quality."""
+    from core.quadrangulate import quadrangulate
+    from core.quality.report import quality_report
+
+    stages = dict(STAGES)
+    timings: dict[str, float] = {}
+
+    def stage(name: str) -> float:
+        progress(name, stages[name])
+        return time.perf_counter()
+
+    t = stage("field")
+    ff = given_field if given_field is not None else compute_field(mesh, field_request)
+    timings["field"] = time.perf_counter() - t
+    if quad_request is None:
+        return PipelineOutput(ff, timings=timings)
+
+    t = stage("quadrangulate")
+    res = quadrangulate(mesh, ff, scale=quad_request.scale, target_faces=quad_request.target_faces, time_limit=quad_request.time_limit)
+    timings["quadrangulate"] = time.perf_counter() - t
+    for sub, seconds in (res.report.get("timings") or {}).items():  # the quadrangulator's own stages
+        timings[f"quadrangulate.{sub}"] = float(seconds)
+    vertices = np.asarray(res.vertices, float).reshape(-1, 3)
+    quads = np.asarray(res.quads, np.int64).reshape(-1, 4)
+    quality = None
+    if quad_request.quality:
+        t = stage("quality")
+        quality = quality_report(mesh.vertices, mesh.faces, vertices, quads)
+        timings["quality"] = time.perf_counter() - t
+    return PipelineOutput(ff, vertices, quads, res.report, quality, timings)
