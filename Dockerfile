@@ -1,9 +1,18 @@
 # quadfield service image: the API (`quadfield serve`) or a Celery worker (`quadfield worker`).
-# Build: docker build -t quadfield .      Run: docker run -p 8000:8000 quadfield
-# Scale-out with Redis: docker compose up --scale worker=3 (see docker-compose.yml and the README, "Service").
+# Build: docker build -t quadfield:local .      Run: docker run -p 127.0.0.1:8000:8000 quadfield:local
+# Scale-out with Redis: docker compose build && docker compose up --scale worker=3 (docker-compose.yml, docs/deployment.md).
+#
+# Build arguments (defaults are the public images and the PyTorch CPU index):
+#   NODE_IMAGE, PYTHON_IMAGE  base images of the viewer stage and the service (deploy/smoke.sh passes
+#                             stand-ins built from Debian packages where no image registry is reachable)
+#   TORCH_INDEX_URL           the index torch (and only torch's step) is installed from
+#   TORCH_FIND_LINKS          optional extra --find-links location (a URL or directory listing wheels),
+#                             e.g. a local server holding a CPU torch wheel at the pinned version
+ARG NODE_IMAGE=node:20-slim
+ARG PYTHON_IMAGE=python:3.11-slim
 
 # --- the web viewer (three.js), built into service/static/ -------------------------------------
-FROM node:20-slim AS viewer
+FROM ${NODE_IMAGE} AS viewer
 WORKDIR /src/viewer
 COPY viewer/package.json viewer/package-lock.json ./
 RUN npm ci --no-audit --no-fund
@@ -11,7 +20,9 @@ COPY viewer/ ./
 RUN npm run build
 
 # --- the Python service ---------------------------------------------------------------------------
-FROM python:3.11-slim
+FROM ${PYTHON_IMAGE}
+ARG TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
+ARG TORCH_FIND_LINKS=
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
@@ -23,13 +34,17 @@ RUN apt-get update \
 
 WORKDIR /app
 COPY pyproject.toml constraints.txt README.md ./
-# CPU-only torch first, at the version constraints.txt pins (PyPI's default Linux wheel is the CUDA build)
-RUN pip install -c constraints.txt --index-url https://download.pytorch.org/whl/cpu torch
+# CPU-only torch first, at the version constraints.txt pins (PyPI's default Linux wheel is the CUDA build);
+# by default from https://download.pytorch.org/whl/cpu
+RUN pip install -c constraints.txt --index-url "${TORCH_INDEX_URL}" \
+        ${TORCH_FIND_LINKS:+--find-links "${TORCH_FIND_LINKS}"} torch \
+    && python -c "import torch; print('torch', torch.__version__)"
 COPY core/ core/
 COPY service/ service/
 COPY training/ training/
 COPY --from=viewer /src/service/static/ service/static/
-RUN pip install -c constraints.txt --extra-index-url https://download.pytorch.org/whl/cpu . \
+RUN pip install -c constraints.txt --extra-index-url "${TORCH_INDEX_URL}" \
+        ${TORCH_FIND_LINKS:+--find-links "${TORCH_FIND_LINKS}"} . \
     && python -c "import torch; print('torch', torch.__version__)"
 # the shipped checkpoint (models/default.pt) and its model card
 COPY models/ /app/models/
@@ -46,5 +61,5 @@ ENV QUADFIELD_HOST=0.0.0.0 \
 VOLUME ["/data"]
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s \
-    CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4)" || exit 1
+    CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:%s/healthz' % os.environ.get('QUADFIELD_PORT', '8000'), timeout=4)" || exit 1
 CMD ["quadfield", "serve"]
