@@ -46,6 +46,8 @@ services:
     image: ${QUADFIELD_IMAGE:-quadfield:local}
     pull_policy: never
     command: ["quadfield", "worker", "--concurrency", "2"]
+    healthcheck:
+      disable: true  # the image's HEALTHCHECK probes the API's /healthz, which a worker does not serve
     environment:
       QUADFIELD_REDIS_URL: redis://redis:6379/0
     depends_on:

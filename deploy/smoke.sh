@@ -304,4 +304,4 @@ if ! python3 deploy/smoke_client.py "$API_URL" --timeout "${QUADFIELD_SMOKE_TIME
   compose logs --no-color --tail 60 | sed 's/^/    | /'
   die "the smoke test failed"
 fi
-compose logs --no-color worker 2>/dev/null | grep -E 'quadfield.run_job' | tail -n 3 | sed 's/^/    | /' || true
+compose logs --no-color worker 2>/dev/null | grep -E 'Task quadfield.run_job' | cut -c 1-160 | sed 's/^/    | /' || true

@@ -140,8 +140,8 @@ def main() -> int:
     if quality_faces is not None and quality_faces != len(quads):
         log(f"FAIL: the job reports {quality_faces} faces, the OBJ has {len(quads)}")
         return 1
-    log(f"OK: the job went through Redis to a Celery worker ({worker.get('host')} pid {worker.get('pid')}) "
-        f"and came back as {len(quads)} quads")
+    where = f" ({worker['host']} pid {worker['pid']})" if worker.get("host") else ""
+    log(f"OK: the job went through Redis to a Celery worker{where} and came back as {len(quads)} quads")
     return 0
 
 
