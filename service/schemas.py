@@ -52,6 +52,81 @@ class JobCreated(BaseModel):
     links: JobLinks
 
 
+class Histogram(BaseModel):
+    edges: list[float] = Field(description="bin edges; values past the last edge are counted in the last bin")
+    counts: list[int]
+
+
+class Distribution(BaseModel):
+    """Summary statistics of a per-element quantity, with its histogram."""
+
+    mean: float | None
+    std: float | None
+    median: float | None
+    p90: float | None
+    max: float | None
+    histogram: Histogram
+
+
+class IrregularVertices(BaseModel):
+    total: int
+    by_valence: dict[str, int] = Field(description="count per valence (interior valence != 4, boundary not 2 or 3)")
+
+
+class Topology(BaseModel):
+    manifold_edges: bool
+    closed: bool
+    consistently_oriented: bool
+    boundary_edges: int
+    euler_characteristic: int
+    components: int = Field(description="connected pieces of the quad mesh")
+
+
+class Hausdorff(BaseModel):
+    """Sampled distances between the quad mesh and its input, as fractions of the input's bounding-box diagonal."""
+
+    quad_to_input: float
+    input_to_quad: float
+    two_sided: float
+    mean_quad_to_input: float
+    mean_input_to_quad: float
+    bbox_diagonal: float = Field(description="in mesh units")
+    samples_per_side: int
+
+
+class QualityReport(BaseModel):
+    """The quad mesh's quality (core.quality.report.quality_report)."""
+
+    faces: int
+    vertices: int
+    irregular_vertices: IrregularVertices
+    topology: Topology | None = None
+    hausdorff: Hausdorff | None = None
+    corner_angle_deviation_deg: Distribution | None = None
+    aspect_ratio: Distribution | None = Field(None, description="per quad: the longer mean side over the shorter")
+
+
+class InputReport(BaseModel):
+    """What loading found and repaired (core.mesh.load.validate)."""
+
+    input_vertices: int
+    input_faces: int
+    merged_vertices: int
+    removed_degenerate_faces: int
+    removed_duplicate_faces: int
+    removed_unreferenced_vertices: int
+    reoriented_faces: int
+    vertices: int
+    faces: int
+
+
+class JobReport(BaseModel):
+    input: InputReport
+    field_source: str = Field(description="the method that computed the field, or upload")
+    quadrangulation: dict[str, Any] | None = Field(None, description="the quadrangulator's diagnostics per stage (for "
+                                                   "people and tuning; its keys are not part of the API's contract)")
+
+
 class Job(BaseModel):
     id: str
     status: JobStatusName
@@ -63,8 +138,8 @@ class Job(BaseModel):
     expires: float | None = Field(None, description="when the job and its results are deleted (Unix time)")
     params: dict[str, Any] = Field(default_factory=dict)
     timings: dict[str, float] | None = Field(None, description="seconds per stage")
-    quality: dict[str, Any] | None = Field(None, description="quad-mesh quality report (core.quality.report)")
-    report: dict[str, Any] | None = Field(None, description="what loading repaired; quadrangulator diagnostics")
+    quality: QualityReport | None = None
+    report: JobReport | None = None
     error: JobError | None = None
     worker: dict[str, Any] | None = None
     links: JobLinks

@@ -1,10 +1,11 @@
-"""Robustness corpus (issue 3, "Robust"): every input gives a valid quad mesh or a MeshError naming the cause.
+"""Robustness corpus: every input gives its expected outcome, a valid quad mesh of about the expected size or a named MeshError.
 
 Each case builds a triangle mesh and a frame field (GT from an expert quad mesh, curvature, or
 the shipped network), runs quadrangulate() with a per-stage time limit, and checks: pure quads,
 manifold, consistently oriented, closed iff the input is closed, one-sided Hausdorff distance
-output -> input within 1% of the bounding-box diagonal, no degenerate quads. A MeshError is
-accepted only with a non-empty detail; any other exception fails the case.
+output -> input within 1% of the bounding-box diagonal, no degenerate quads, and a quad count
+within QUAD_COUNT_BOUNDS of the expected one. A MeshError is accepted only where EXPECTED names
+its code; any other exception fails the case.
 
 ``python tests/test_quadrangulate_corpus.py [--slow]`` prints the table of results.
 """
@@ -17,16 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from meshes import MAKEHUMAN, body_q, body_triangles, cube, sphere, torus
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from meshes import MAKEHUMAN, body_q, body_triangles, cube, sphere, torus  # noqa: E402
-
-from core.mesh import MeshError, TriMesh, edge_topology, validate  # noqa: E402
-from core.mesh.quadmesh import irregular_vertices, topology_report  # noqa: E402
-from core.quadrangulate import quadrangulate  # noqa: E402
-from core.quality.report import hausdorff  # noqa: E402
+from core.mesh import MeshError, TriMesh, edge_topology, validate
+from core.mesh.quadmesh import irregular_vertices, topology_report
+from core.quadrangulate import quadrangulate
+from core.quality.report import hausdorff
 
 #: seconds per quadrangulation stage
 TIME_LIMIT = 60.0
@@ -197,6 +194,38 @@ CASES = {
     "body200k/gt": (_body(200000), "gt", True, True),
 }
 
+#: each case's expected outcome: about this many quads (within QUAD_COUNT_BOUNDS of it), or the named error code
+EXPECTED: dict[str, int | str] = {
+    "torus/curvature": 1490,
+    "sphere/curvature": 2206,
+    "cube-remeshed/curvature": 3077,
+    "capped-cylinder/curvature": 2614,
+    "capsule/curvature": 1784,
+    "open-cylinder/curvature": 1134,
+    "disc/curvature": 1026,
+    "hemisphere/curvature": 1071,
+    "noisy-sphere/curvature": 2280,
+    "flat-ellipsoid/curvature": 1726,
+    "thin-box/curvature": 2471,
+    "body5k/gt": 39411,
+    "body10k/gt": 44143,
+    "body20k/gt": 52024,
+    "body80k/gt": 52436,
+    "body10k/curvature": 4242,
+    "body10k/learned": 41671,
+    "body40k/learned": 63304,
+    "body10k-cut/curvature": 3424,
+    "makehuman-a/gt": 42470,
+    "makehuman-b/gt": 39010,
+    "makehuman-b/learned": 43385,
+    "makehuman-c/curvature": 2610,
+    "mh8k-test-0/gt": 41932,
+    "mh8k-test-5/learned": 42059,
+    "body200k/gt": 53130,
+}
+#: the quad count may move within these factors of the expected one (the greedy rounding breaks ties by the last bits)
+QUAD_COUNT_BOUNDS = (0.8, 1.25)
+
 #: cases measured to miss a requirement today, with the cause; strict, so a fix shows up as XPASS.
 KNOWN_FAILURES: dict[str, str] = {}
 
@@ -242,10 +271,13 @@ def run_case(name: str) -> dict:
 
 
 def check_row(row: dict) -> None:
-    if "error" in row:
-        assert row["error"] and row["detail"], row
+    """The row's outcome is its expected one: the named error with a sentence, or a valid mesh of about the expected size."""
+    expected = EXPECTED[row["name"]]
+    if isinstance(expected, str) or "error" in row:
+        assert row.get("error") == expected and row["detail"], row
         return
-    assert row["quads"] > 0
+    low, high = QUAD_COUNT_BOUNDS
+    assert low * expected <= row["quads"] <= high * expected, row
     assert row["manifold"] and row["oriented"], row
     assert row["closed_out"] == row["closed_in"], row
     assert row["hausdorff"] <= 0.01, row

@@ -19,6 +19,9 @@ from core.mesh import FaceFrames, MeshError
 SCHEMA = "quadfield.frame_field/1"
 #: |sin| of the angle between u and v below which a frame counts as parallel (about 0.06°)
 PARALLEL_SINE = 1e-3
+#: a field read from outside may have this share of parallel frames (the quadrangulator replaces them, and
+#: counts them); more is not a frame field
+MAX_PARALLEL_SHARE = 0.01
 
 
 @dataclass
@@ -75,8 +78,8 @@ class FrameField:
     def from_json(cls, obj: dict, frames: FaceFrames) -> FrameField:
         """Read a field for the mesh whose frames are given; world vectors are authoritative.
 
-        Every part is checked (types, counts, finite values, non-parallel frames, singularity
-        records), so a field from outside gets ``invalid_field`` or ``field_mismatch`` with a
+        Every part is checked (types, counts, finite values, at most MAX_PARALLEL_SHARE parallel
+        frames, singularity records), so a field from outside gets ``invalid_field`` or ``field_mismatch`` with a
         sentence rather than whatever numpy says.
         """
         if not isinstance(obj, dict):
@@ -99,8 +102,8 @@ class FrameField:
             )
         result = cls.from_world(frames, u, v, _singularity_records(obj.get("singularities", [])))
         parallel = result.parallel_frames()
-        if len(parallel):
-            raise MeshError("invalid_field", f"{len(parallel)} frame(s) have u parallel to v or a zero-length vector "
+        if len(parallel) > MAX_PARALLEL_SHARE * len(u):
+            raise MeshError("invalid_field", f"{len(parallel)} of {len(u)} frames have u parallel to v or a zero-length vector "
                                              f"(first at face {int(parallel[0])}); a frame needs two independent directions.")
         return result
 

@@ -59,10 +59,10 @@ def load(
 
 
 def _parse(data: bytes, file_type: str) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
-
     if file_type == "obj":
         return _parse_obj(data)
+    import trimesh  # for the other formats only: importing it costs about a second
+
     try:
         loaded = trimesh.load(io.BytesIO(data), file_type=file_type, process=False, force="mesh")
     except Exception:  # trimesh raises many types for broken files; their messages name its internals
