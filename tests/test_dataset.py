@@ -1,4 +1,4 @@
-"""Training dataset builder (issue 5): samples, decorrelation, splits, resumability, CLI."""
+"""Training dataset builder: samples, decorrelation, splits, resumability, CLI."""
 from __future__ import annotations
 
 import json

@@ -213,7 +213,7 @@ def test_tiny_meshes_give_a_quad_or_a_clear_error():
     result = quadrangulate(square, curvature_field(square))
     assert len(result.quads) == 1 and sorted(result.quads[0].tolist()) == [0, 1, 2, 3]
     triangle = validate(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
-    with pytest.raises(MeshError) as err:  # one face: no dual tree (was a TypeError)
+    with pytest.raises(MeshError) as err:  # one face: no dual tree
         quadrangulate(triangle, curvature_field(triangle))
     assert err.value.code == "no_quads"
 

@@ -1,4 +1,4 @@
-"""The MakeHuman body "GTF" rebuild (issue 3): quadrangulate T with Q's GT field, compare with Q."""
+"""The MakeHuman body "GTF" rebuild: quadrangulate T with Q's GT field, compare with Q."""
 import pytest
 from meshes import MAKEHUMAN, body_q, body_triangles
 

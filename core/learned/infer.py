@@ -31,9 +31,8 @@ RESOLUTION_TOLERANCE = 1.35
 TRANSFER_MAX_TURN_DEG = 60.0
 #: ... when one of this many nearest source faces faces the same way
 TRANSFER_CANDIDATES = 16
-#: passes of neighbour averaging of the predicted frames, and how far each pass pulls a frame, picked on
-#: the validation split (d-r10h4 checkpoint, 40 meshes: raw 6.72° / 50.9 % under 4.35°; 3 × 0.5 6.26° / 55.0 %;
-#: 2 × 0.5, 4 × 0.5, 2 × 0.7 within 0.02°; matching-weighted neighbours, see core.fields.smoothing)
+#: passes of neighbour averaging of the predicted frames, and how far each pass pulls a frame, picked on the
+#: validation split (the sweep's table is in docs/network.md; matching-weighted neighbours, see core.fields.smoothing)
 SMOOTHING_PASSES = 3
 SMOOTHING_WEIGHT = 0.5
 

@@ -1,4 +1,4 @@
-"""Closing small holes the extractor leaves in a quad mesh (issue 3, "a closed input gives a closed output").
+"""Closing small holes the extractor leaves in a quad mesh, so that a closed input gives a closed output.
 
 Where the parametrization folds, the extractor drops the cycles it cannot make into quads and
 leaves a boundary loop the input does not have. Such a loop is a hole when the input is closed,

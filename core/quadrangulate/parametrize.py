@@ -31,7 +31,6 @@ MAX_EXPECTED_QUADS = 20_000_000
 CREASE_ALIGN_DEG = 15.0
 #: re-solves with flipped triangles stiffened (each an exact low-rank update of the factor; they
 #: stop when a round lowers the flips no further), and the stiffening factor per round
-#: (corpus: 4 rounds against 1 cut flips 16 → 4 on the 200k body, 16 → 12 on the 10k body)
 FLIP_ROUNDS = 4
 FLIP_WEIGHT = 10.0
 #: weight of alignment against size errors in the energy (see energy.wedge_normal_equations)
