@@ -4,6 +4,7 @@
 #
 #   deploy/smoke.sh [--keep] [--rebuild-standins] [--ref REV]
 #
+# Exit status: 0 passed, 1 failed, 3 Docker cannot be had here (not root, no apt-get, dockerd does not start).
 # --keep leaves the stack (and a dockerd it started) running; --ref REV builds a commit instead of the
 # working tree (`git archive REV` into deploy/.build/src-SHA, whose own deploy/smoke.sh then runs).
 # Where it can, it makes its own Docker: it installs Debian's docker.io and docker-compose (as root, with
@@ -33,7 +34,7 @@ while [ $# -gt 0 ]; do
     --rebuild-standins) REBUILD_STANDINS=1; PASS_ON+=("$1") ;;
     --ref) REF="${2:?--ref needs a revision}"; shift ;;
     --ref=*) REF="${1#--ref=}" ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) echo "unknown argument: $1" >&2; exit 2 ;;
   esac
   shift
@@ -57,6 +58,8 @@ if [ -n "${QUADFIELD_SMOKE_FROM:-}" ]; then log "building $REPO: git archive of 
 else log "building $REPO (the working tree; $(git -C "$REPO" rev-parse --short HEAD 2>/dev/null || echo 'no git')$(git -C "$REPO" status --porcelain 2>/dev/null | grep -q . && echo ', with uncommitted changes'))"
 fi
 die() { log "FAIL: $*"; exit 1; }
+# exit 3: Docker cannot be had here at all (tests/test_service_deploy.py skips on it rather than failing)
+unavailable() { log "UNAVAILABLE: $*"; exit 3; }
 # run a noisy command with its output in deploy/.build/NAME.log; on failure show the log's tail
 quiet() {
   local name="$1"; shift
@@ -86,22 +89,25 @@ cleanup() {
     kill "$DOCKERD_PID" 2>/dev/null
     for _ in $(seq 30); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 1; done
   fi
-  if [ "$rc" = 0 ]; then log "SMOKE TEST PASSED in $(( $(date +%s) - T0 )) s"; else log "SMOKE TEST FAILED (exit $rc)"; fi
+  if [ "$rc" = 0 ]; then log "SMOKE TEST PASSED in $(( $(date +%s) - T0 )) s"
+  elif [ "$rc" = 3 ]; then log "SMOKE TEST NOT RUN: no Docker here (exit 3)"
+  else log "SMOKE TEST FAILED (exit $rc)"; fi
   exit "$rc"
 }
 trap cleanup EXIT
 
 # --- Docker: the client, a daemon, compose ---------------------------------------------------------
 apt_install() {
-  as_root && command -v apt-get >/dev/null || die "need $* (apt-get as root is not available here)"
+  as_root && command -v apt-get >/dev/null || unavailable "need $* (apt-get as root is not available here)"
   if [ ! -f "$BUILD/.apt-updated" ]; then quiet apt-update apt-get update && touch "$BUILD/.apt-updated"; fi
   log "apt-get install $*"
-  DEBIAN_FRONTEND=noninteractive quiet apt-install apt-get install -y --no-install-recommends "$@"
+  DEBIAN_FRONTEND=noninteractive quiet apt-install apt-get install -y --no-install-recommends "$@" \
+    || unavailable "apt-get install $* failed"
 }
 
 if ! command -v dockerd >/dev/null || ! command -v docker >/dev/null; then apt_install docker.io; fi
 if ! docker info >/dev/null 2>&1; then
-  as_root || die "no Docker daemon answers and this is not root, so none can be started"
+  as_root || unavailable "no Docker daemon answers and this is not root, so none can be started"
   for driver in ${QUADFIELD_DOCKERD_STORAGE:-overlay2 vfs}; do
     log "starting dockerd --iptables=false --bridge=none --storage-driver=$driver"
     dockerd --iptables=false --bridge=none --storage-driver="$driver" \
@@ -116,7 +122,7 @@ if ! docker info >/dev/null 2>&1; then
     log "dockerd did not come up with $driver (deploy/.build/dockerd.log):"; tail -n 5 "$BUILD/dockerd.log" | sed 's/^/    | /'
     kill "$DOCKERD_PID" 2>/dev/null; wait "$DOCKERD_PID" 2>/dev/null; DOCKERD_PID=""
   done
-  [ -n "$DOCKERD_PID" ] || die "could not start dockerd"
+  [ -n "$DOCKERD_PID" ] || unavailable "dockerd does not start here (deploy/.build/dockerd.log)"
 fi
 log "docker: client $(docker version -f '{{.Client.Version}}' 2>/dev/null), daemon $(docker version -f '{{.Server.Version}}') ($(docker info -f '{{.Driver}}') storage)"
 

@@ -34,20 +34,21 @@ def icosphere(subdivisions: int = 2) -> tuple[list[tuple[float, float, float]], 
              (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
     for _ in range(subdivisions):
         midpoint: dict[tuple[int, int], int] = {}
-
-        def mid(a: int, b: int) -> int:
-            key = (min(a, b), max(a, b))
-            if key not in midpoint:
-                verts.append(_unit(tuple((p + q) / 2 for p, q in zip(verts[a], verts[b]))))
-                midpoint[key] = len(verts) - 1
-            return midpoint[key]
-
         new = []
         for a, b, c in faces:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            ab, bc, ca = (_midpoint(verts, midpoint, p, q) for p, q in ((a, b), (b, c), (c, a)))
             new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
         faces = new
     return verts, faces
+
+
+def _midpoint(verts: list, cache: dict, a: int, b: int) -> int:
+    """Index of the (projected) midpoint of edge a-b, added to verts once per edge."""
+    key = (min(a, b), max(a, b))
+    if key not in cache:
+        verts.append(_unit(tuple((p + q) / 2 for p, q in zip(verts[a], verts[b]))))
+        cache[key] = len(verts) - 1
+    return cache[key]
 
 
 def _unit(v):

@@ -101,14 +101,12 @@ def test_dockerignore_keeps_the_smoke_build_out_of_the_context():
 
 
 def _deploy_skip_reason() -> str | None:
-    if os.environ.get("QUADFIELD_DEPLOY_TEST") != "1":
-        return ("the deploy smoke test builds stand-in base images, the service image (torch, npm ci) and runs the "
-                "compose stack: about 6-8 minutes here on 2 cores, too long for every CI run; "
-                "set QUADFIELD_DEPLOY_TEST=1 to run it")
-    if not os.path.exists("/proc/self") or os.uname().sysname != "Linux":
+    if os.environ.get("QUADFIELD_DEPLOY_TEST") == "0":
+        return "QUADFIELD_DEPLOY_TEST=0 turns the deploy smoke test off"
+    if os.uname().sysname != "Linux":
         return "Docker needs Linux"
-    if shutil.which("python3") is None or shutil.which("curl") is None:
-        return "deploy/smoke.sh needs python3 and curl on the host"
+    if shutil.which("python3") is None or shutil.which("curl") is None or shutil.which("git") is None:
+        return "deploy/smoke.sh needs python3, curl and git on the host"
     docker_answers = shutil.which("docker") is not None and subprocess.run(
         ["docker", "info"], capture_output=True, timeout=30).returncode == 0
     if docker_answers:
@@ -120,12 +118,20 @@ def _deploy_skip_reason() -> str | None:
     return None
 
 
+SKIP_REASON = _deploy_skip_reason()
+
+
 @pytest.mark.slow
-@pytest.mark.timeout(3600)
-@pytest.mark.skipif(_deploy_skip_reason() is not None, reason=_deploy_skip_reason() or "")
+@pytest.mark.timeout(2400)
+@pytest.mark.skipif(SKIP_REASON is not None, reason=SKIP_REASON or "")
 def test_smoke_script_builds_runs_and_quadrangulates_through_a_worker():
-    r = subprocess.run(["bash", str(SMOKE)], capture_output=True, text=True, timeout=3500, cwd=REPO)
+    """deploy/smoke.sh end to end: about 5.5 min from nothing on 2 cores (stand-in base images from Debian,
+    torch from the local wheel, npm ci, pip), about 1 min once the images are cached; QUADFIELD_DEPLOY_TEST=0
+    skips it. The script exits 3 where Docker cannot be had (dockerd does not start, apt-get fails): a skip."""
+    r = subprocess.run(["bash", str(SMOKE)], capture_output=True, text=True, timeout=2300, cwd=REPO)
     out = r.stdout + r.stderr
+    if r.returncode == 3:
+        pytest.skip("deploy/smoke.sh: " + next((ln for ln in reversed(out.splitlines()) if "UNAVAILABLE" in ln), out[-300:]))
     assert r.returncode == 0, out[-6000:]
     assert "SMOKE TEST PASSED" in out
-    assert re.search(r"OK: the job went through Redis to a Celery worker .* came back as \d+ quads", out), out[-3000:]
+    assert re.search(r"OK: the job went through Redis to a Celery worker.* came back as \d+ quads", out), out[-3000:]
