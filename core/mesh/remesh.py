@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.mesh.trimesh import face_frames
+from core.mesh.trimesh import face_frames, unique_pairs
 
 #: edges longer than this many target edge lengths are bisected before remeshing
 LONG_EDGE = 8.0
@@ -39,10 +39,38 @@ def decimate(
     return np.asarray(v, np.float64), np.asarray(f, np.int64)
 
 
+def is_edge_manifold(faces: np.ndarray) -> bool:
+    """No edge in more than two faces, and no face with a repeated vertex."""
+    faces = np.asarray(faces, np.int64)
+    if len(faces) == 0 or (faces[:, 0] == faces[:, 1]).any() or (faces[:, 1] == faces[:, 2]).any() or (faces[:, 0] == faces[:, 2]).any():
+        return False
+    _, counts = unique_pairs(np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), return_counts=True)
+    return bool((counts <= 2).all())
+
+
 def isotropic_remesh(
     vertices: np.ndarray, faces: np.ndarray, target_faces: int, iterations: int = 5
 ) -> tuple[np.ndarray, np.ndarray]:
     """Remesh to roughly ``target_faces`` near-equilateral triangles, boundaries kept.
+
+    A much finer input is decimated first (far faster than remeshing straight down). Quadric
+    decimation can fold thin parts onto each other (fingers of a posed body) and leave edges in
+    three faces, which the remesher refuses; then, or if the remesher fails on the decimated mesh,
+    the input itself is remeshed, which is slower but only needs the input to be manifold.
+    """
+    v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    if len(f) > 3 * target_faces:
+        dv, df = decimate(v, f, 2 * target_faces)
+        if is_edge_manifold(df):
+            try:
+                return _remesh(dv, df, target_faces, iterations)
+            except Exception:  # the remesher's C++ errors come in many types; the direct path follows
+                pass
+    return _remesh(v, f, target_faces, iterations, split_long_edges=True)
+
+
+def _remesh(v: np.ndarray, f: np.ndarray, target_faces: int, iterations: int, split_long_edges: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """gpytoolbox's remesher at the edge length of ``target_faces`` faces.
 
     A coarse input with edges over ``LONG_EDGE`` target lengths (a low-poly box, a two-triangle
     plane, long thin triangles) has its long edges bisected first: the remesher only moves
@@ -52,12 +80,8 @@ def isotropic_remesh(
     import gpytoolbox
     import trimesh
 
-    v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
-    decimated = len(f) > 3 * target_faces
-    if decimated:
-        v, f = decimate(v, f, 2 * target_faces)
     h = edge_length_for_faces(v, f, target_faces)
-    if not decimated and _longest_edge(v, f) > LONG_EDGE * h:
+    if split_long_edges and _longest_edge(v, f) > LONG_EDGE * h:
         v, f = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * h, max_iter=12)
         v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
     u, g = gpytoolbox.remesh_botsch(v, f.astype(np.int32), iterations, h, True)
