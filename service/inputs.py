@@ -8,6 +8,7 @@ finds wrong comes back with the same codes (a 4xx for a synchronous request, a f
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 from typing import Literal
 
@@ -138,6 +139,19 @@ def read_limited(upload: UploadFile, limit: int, what: str) -> bytes:
     return data
 
 
+def stage_upload(upload: UploadFile, limit: int, path: Path) -> int:
+    """Copy the uploaded file to ``path`` in chunks (the API never holds it whole); returns its size."""
+    upload.file.seek(0, 2)
+    size = upload.file.tell()
+    if size > limit:
+        raise ApiError(413, "upload_too_large", f"The mesh upload is larger than the limit of {limit} bytes.")
+    upload.file.seek(0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as out:
+        shutil.copyfileobj(upload.file, out, 1 << 20)
+    return size
+
+
 def field_text(upload: UploadFile, limit: int) -> str:
     """The uploaded field's JSON text (parsed in the worker); it must at least be UTF-8."""
     try:
@@ -146,14 +160,13 @@ def field_text(upload: UploadFile, limit: int) -> str:
         raise ApiError(422, "invalid_field", "The uploaded field is not valid JSON (it is not UTF-8 text).") from None
 
 
-def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, sync: bool, quadrangulate: bool) -> JobInput:
-    """Check everything the API can check cheaply; the worker parses and computes."""
+def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, sync: bool, quadrangulate: bool, staging: Path) -> JobInput:
+    """Check everything the API can check cheaply, and write the upload to ``staging``; the worker parses and computes."""
     settings = ctx.settings
     fmt = upload.format()
-    data = read_limited(upload.file, settings.max_upload_bytes, "mesh upload")
     face_limit = settings.sync_max_faces if sync else settings.max_faces
     try:
-        sniff(data, fmt, face_limit)
+        sniff(upload.file.file, fmt, face_limit)  # from the spooled upload, in chunks
     except MeshError as exc:
         if exc.code == "too_many_faces" and sync:
             raise ApiError(413, "too_many_faces", f"{exc.detail[:-1]} for the synchronous endpoints. "
@@ -173,8 +186,10 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
     if scale is not None and target_faces is not None:
         raise ApiError(422, "invalid_parameter", "Give either scale or target_faces, not both.")
     limit = settings.sync_time_limit_s if sync else settings.job_time_limit_s
+    mesh_path = staging / f"upload.{fmt}"
+    stage_upload(upload.file, settings.max_upload_bytes, mesh_path)
     return JobInput(
-        mesh=data, format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
+        mesh=b"", mesh_path=str(mesh_path), format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
         max_faces=face_limit, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
         time_limit=0.9 * limit, quadrangulate=quadrangulate,
         up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
@@ -186,5 +201,5 @@ def params_of(inp: JobInput, upload: Upload) -> dict:
     return {
         "filename": upload.file.filename, "format": inp.format, "method": inp.method if inp.field is None else "upload",
         "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "forward": inp.forward,
-        "input_bytes": len(inp.mesh), "field_uploaded": inp.field is not None,
+        "input_bytes": Path(inp.mesh_path).stat().st_size if inp.mesh_path else len(inp.mesh), "field_uploaded": inp.field is not None,
     }

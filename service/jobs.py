@@ -145,8 +145,8 @@ class LocalExecutor:
 
     def submit(self, job_id: str, inp: pipeline.JobInput) -> None:
         job_dir = self.service.store.job_dir(job_id)
-        spooled = replace(inp.spooled(job_dir / f"upload.{inp.format}"), input_path=str(job_dir / pipeline.INPUT_FILE))
-        self._threads.submit(self._run, job_id, spooled)
+        moved = replace(inp.moved_to(job_dir / f"upload.{inp.format}"), input_path=str(job_dir / pipeline.INPUT_FILE))
+        self._threads.submit(self._run, job_id, moved)
 
     def _run(self, job_id: str, inp: pipeline.JobInput) -> None:
         store = self.service.store

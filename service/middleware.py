@@ -94,7 +94,7 @@ class SyncAdmission:
         if self.inside >= self.capacity:
             return await send_error(
                 send, 503, "busy", f"All {self.capacity} places for synchronous requests are taken; retry shortly, "
-                "or submit the mesh to POST /v1/jobs.", {"Retry-After": str(self.retry_after_s)})
+                "or submit the mesh to POST /v1/jobs.", {"Retry-After": str(self.retry_after_s), "Connection": "close"})
         self.inside += 1
         try:
             await self.app(scope, receive, send)

@@ -45,16 +45,19 @@ class JobInput:
     #: the mesh's up and facing directions for the learned method (None: y-up, facing +z)
     up: list[float] | None = None
     forward: list[float] | None = None
-    mesh_path: str | None = None  # where the upload waits on disk while queued (then ``mesh`` is empty)
+    mesh_path: str | None = None  # the upload's file, written by the API (then ``mesh`` is empty)
     #: where the validated input mesh is written as soon as it is loaded (the viewer shows it while the job runs)
     input_path: str | None = None
 
-    def spooled(self, path: Path) -> JobInput:
-        """A copy whose mesh bytes wait in ``path`` instead of memory (queued jobs can be many and large)."""
+    def moved_to(self, path: Path) -> JobInput:
+        """A copy whose upload file has been moved to ``path`` (into the job's own folder)."""
         from dataclasses import replace
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(self.mesh)
+        if self.mesh_path:
+            Path(self.mesh_path).replace(path)
+        else:
+            path.write_bytes(self.mesh)
         return replace(self, mesh=b"", mesh_path=str(path))
 
     def mesh_bytes(self) -> bytes:

@@ -21,6 +21,8 @@ from typing import Any
 #: modules the forkserver imports once; service.warmup also runs a tiny job there (compiled kernels are inherited)
 PRELOAD = ["service.pipeline", "core.pipeline", "core.fields.curvature", "core.quadrangulate", "core.quality.report", "core.learned.infer",
            "igl", "service.warmup"]
+#: job processes run at a lower priority than the API, so health checks and uploads stay quick when they fill the cores
+WORKER_NICENESS = 10
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 #: a job function: fn(argument, progress(stage, fraction)) -> object with .write(dir) and .summary()
@@ -72,6 +74,7 @@ def _child_main(fn: JobFunction, argument: Any, out_dir: str, conn, threads: int
             os._exit(0)
 
     _limit_threads(threads)
+    os.nice(WORKER_NICENESS)
     try:
         result = fn(argument, lambda stage, fraction: send(("progress", stage, float(fraction))))
         result.write(Path(out_dir))

@@ -1,6 +1,9 @@
 """The job API: submit, poll, fetch the field and the quad mesh, delete."""
 from __future__ import annotations
 
+import shutil
+import uuid
+
 from fastapi import APIRouter, Depends, Query
 from fastapi.responses import FileResponse, JSONResponse, Response
 
@@ -48,8 +51,12 @@ def _succeeded(ctx: ServiceContext, job_id: str, owner: str | None) -> dict:
 )
 def submit(upload: Upload = Depends(), options: QuadOptions = Depends(), ctx: ServiceContext = Depends(get_ctx),
            owner: str | None = Depends(get_owner)):
-    inp = build_input(ctx, upload, options, sync=False, quadrangulate=True)
-    job_id = ctx.jobs.submit(inp, params_of(inp, upload), owner)
+    staging = ctx.settings.data_dir / "uploads" / uuid.uuid4().hex
+    try:
+        inp = build_input(ctx, upload, options, sync=False, quadrangulate=True, staging=staging)
+        job_id = ctx.jobs.submit(inp, params_of(inp, upload), owner)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)  # the job has moved (or sent) its upload
     body = JobCreated(id=job_id, status="queued", links=job_links(job_id))
     return JSONResponse(body.model_dump(), status_code=202, headers={"Location": body.links.self})
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import shutil
 import time
 import uuid
+from pathlib import Path
 
 from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import JSONResponse, Response
@@ -21,21 +22,24 @@ router = APIRouter(prefix="/v1", tags=["synchronous"], dependencies=[Depends(sin
 ERRORS = {code: {"model": ErrorBody} for code in (400, 401, 413, 415, 422, 503, 504)}
 
 
-def _run(ctx: ServiceContext, inp: pipeline.JobInput, request: Request):
-    """Run one request's pipeline in a pool process; returns (work dir, summary) or raises ApiError.
+def _work_dir(ctx: ServiceContext) -> Path:
+    """A fresh folder for one synchronous request: its upload, then its results (removed when answered)."""
+    return ctx.settings.data_dir / "tmp" / uuid.uuid4().hex
+
+
+def _run(ctx: ServiceContext, inp: pipeline.JobInput, request: Request, work: Path) -> dict:
+    """Run one request's pipeline in a pool process; returns its summary (results in ``work``) or raises ApiError.
 
     The time limit counts from the request's arrival, waiting for a worker included.
     """
     if ctx.jobs.stopping:
         raise ApiError(503, "shutting_down", "The service is shutting down; retry on another instance or later.")
-    work = ctx.settings.data_dir / "tmp" / uuid.uuid4().hex
     arrived = getattr(request.state, "arrived", time.monotonic())
     outcome = ctx.pool.run(pipeline.run, inp, work, ctx.settings.sync_time_limit_s,
                            priority=SYNC_PRIORITY, deadline=arrived + ctx.settings.sync_time_limit_s)
     if outcome.ok:
         ctx.metrics.observe_timings(outcome.summary.get("timings"))
-        return work, outcome.summary
-    shutil.rmtree(work, ignore_errors=True)
+        return outcome.summary
     if outcome.status == "timeout":
         raise ApiError(504, "timeout", outcome.detail + " Submit large meshes to POST /v1/jobs, which allows longer.")
     if outcome.status == "crashed":
@@ -58,9 +62,10 @@ def quadmesh(
     output_format: OutputFormat = Query("obj", alias="format", description="obj or glb"),
     ctx: ServiceContext = Depends(get_ctx),
 ) -> Response:
-    inp = build_input(ctx, upload, options, sync=True, quadrangulate=True)
-    work, summary = _run(ctx, inp, request)
+    work = _work_dir(ctx)
     try:
+        inp = build_input(ctx, upload, options, sync=True, quadrangulate=True, staging=work)
+        summary = _run(ctx, inp, request, work)
         vertices, quads = pipeline.read_quadmesh(work)
         body = export(vertices, quads, output_format)
     finally:
@@ -88,9 +93,10 @@ def fields(
     options: FieldOptions = Depends(),
     ctx: ServiceContext = Depends(get_ctx),
 ) -> Response:
-    inp = build_input(ctx, upload, options, sync=True, quadrangulate=False)
-    work, _ = _run(ctx, inp, request)
+    work = _work_dir(ctx)
     try:
+        inp = build_input(ctx, upload, options, sync=True, quadrangulate=False, staging=work)
+        _run(ctx, inp, request, work)
         body = (work / "field.json").read_bytes()
     finally:
         shutil.rmtree(work, ignore_errors=True)

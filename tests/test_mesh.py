@@ -1,5 +1,7 @@
 """core.mesh: loading every format, validation errors, repairs, reference frames."""
 
+import io
+
 import numpy as np
 import pytest
 import trimesh
@@ -123,3 +125,15 @@ def test_unique_pairs_matches_numpy_unique_rows():
     assert np.array_equal(inverse.reshape(-1), fast_inverse)
     assert np.array_equal(unique_pairs(pairs), rows)
     assert unique_pairs(np.zeros((0, 2), np.int64)).shape == (0, 2)
+
+
+def test_the_sniffed_face_count_does_not_depend_on_chunk_boundaries(monkeypatch):
+    from core.mesh.sniff import ByteSource, sniff
+
+    data = b"v 0 0 0\nv 1 0 0\nv 0 1 0\n" + b"f 1 2 3\n" * 1000 + b"f\t1 2 3\n" * 7
+    expected = sniff(data, "obj").min_faces
+    assert expected == 1007
+    for chunk in (3, 5, 8, 64, 1 << 20):  # boundaries fall inside and between the patterns
+        monkeypatch.setattr(ByteSource, "CHUNK", chunk)
+        assert sniff(data, "obj").min_faces == expected
+        assert sniff(io.BytesIO(data), "obj").min_faces == expected  # a file, read in chunks
