@@ -62,8 +62,9 @@ def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np
     """
     try:
         pd1, _, pv1, pv2, _ = igl.principal_curvature(mesh.vertices, mesh.faces)
-    except Exception as exc:  # libigl fails on some tiny or degenerate inputs
-        raise MeshError("curvature_failed", f"Principal curvature could not be computed: {exc}.") from None
+    except Exception:  # libigl fails on some tiny or degenerate inputs; its messages name its internals
+        raise MeshError("curvature_failed", "Principal curvature could not be computed on this mesh (too few or too "
+                        "degenerate triangles around some vertex); upload a field, or a finer, cleaner mesh.") from None
     pd1 = np.nan_to_num(np.asarray(pd1, float))
     aniso = np.nan_to_num(np.abs(np.asarray(pv1, float) - np.asarray(pv2, float)))
     z = np.zeros(len(frames), dtype=np.complex128)

@@ -76,8 +76,9 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
 
     try:
         V, F = isotropic_remesh(mesh.vertices, mesh.faces, target_faces)
-    except Exception as exc:  # the remesher's failures are C++ errors of many kinds
-        raise MeshError("resample_failed", f"Could not resample the mesh to {target_faces} faces: {str(exc)[:200]}") from None
+    except Exception:  # the remesher's failures are C++ errors of many kinds, named by its internals
+        raise MeshError("resample_failed", f"Could not resample the mesh to the network's {target_faces} faces; "
+                        "use method=curvature for this mesh.") from None
     if len(F) == 0:
         raise MeshError("resample_failed", f"Resampling the mesh to {target_faces} faces produced no faces.")
     return V, F
