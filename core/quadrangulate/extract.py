@@ -81,21 +81,10 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     times["grid_vertices"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    pa, pb, ka, kb, plen, piece_problems = K.pieces(
-        F, UV, area < -AREA_TOL, topo.face_edges, edges["cf"], edges["cl"], edges["of"], edges["ol"], nbr_rot,
-        nbr_t, fan_index, fan_size, nodes["vnode"], nodes["en_start"], nodes["en_s"], nodes["en_t"], nodes["en_lam"],
-        nodes["edge0"], nodes["fn_start"], nodes["fn_pts"], nodes["face0"],
-    )
-    origin, head, twin, key, net, open_traces = K.trace_half_edges(nodes["count"], nodes["grid"], pa, pb, ka, kb, plen)
-    merged = _merge_fold_copies(origin, head, twin, key, net, nodes["cyclic"])
-    nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
-    digons = 0
-    while merged:
-        removed = _remove_digons(head, twin, nxt)
-        if not removed:
-            break
-        digons += removed
-        nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
+    charts = K.Charts(F, UV, area < -AREA_TOL, topo.face_edges, nbr_rot, nbr_t, fan_index, fan_size)
+    edge_charts = K.EdgeCharts(edges["cf"], edges["cl"], edges["of"], edges["ol"])
+    pa, pb, ka, kb, plen, piece_problems = K.pieces(charts, edge_charts, nodes["ids"])
+    origin, head, nxt, trace_counts = _quad_edges(nodes, pa, pb, ka, kb, plen)
     times["edges"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -107,7 +96,6 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
     times["faces"] = time.perf_counter() - t0
 
     grid_kind = nodes["grid_kind"]
-    interior = ~boundary
     report = {
         "grid_vertices_in_faces": int((grid_kind == 2).sum()),
         "grid_vertices_on_edges": int((grid_kind == 1).sum()),
@@ -116,9 +104,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "crossings": int(nodes["count"] - nodes["grid"].sum()),
         "pieces": int(len(pa)),
         "edges_traced": int((head >= 0).sum()) // 2,
-        "open_half_edges": int(open_traces),
-        "fold_copies_merged": int(merged),
-        "digons_removed": int(digons),
+        **trace_counts,
         "faces_built": int(cycles),
         "quads": int(len(quads)),
         "non_quad_cycles_dropped": int(non_quad),
@@ -127,6 +113,36 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "quads_at_pinched_vertices_dropped": dropped["quads_at_pinched_vertices"],
         "open_face_walks": int(open_walks),
         "inconsistent_iso_lines": int(piece_problems),
+        **_chart_report(area, edges, fan_index, boundary, turns, gap),
+        "seconds": {k: round(v, 4) for k, v in times.items()},
+    }
+    return ExtractResult(vertices=nodes["position"][used], quads=quads, report=report)
+
+
+def _quad_edges(nodes: dict, pa: np.ndarray, pb: np.ndarray, ka: np.ndarray, kb: np.ndarray,
+                plen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Half-edges of the quad edges traced over the pieces (p,) from grid node to grid node, with fold
+    copies merged and digons removed: origin, head (-1 where dropped) and next, each (h,), and their counts."""
+    origin, head, twin, key, net, open_traces = K.trace_half_edges(nodes["count"], nodes["grid"], pa, pb, ka, kb, plen)
+    merged = _merge_fold_copies(origin, head, twin, key, net, nodes["cyclic"])
+    nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
+    digons = 0
+    while merged:
+        removed = _remove_digons(head, twin, nxt)
+        if not removed:
+            break
+        digons += removed
+        nxt = K.link_next(nodes["count"], nodes["cyclic"], origin, head, twin, key)
+    counts = {"open_half_edges": int(open_traces), "fold_copies_merged": int(merged), "digons_removed": int(digons)}
+    return origin, head, nxt, counts
+
+
+def _chart_report(area: np.ndarray, edges: dict, fan_index: np.ndarray, boundary: np.ndarray, turns: np.ndarray,
+                  gap: np.ndarray) -> dict:
+    """What the charts look like: flipped / degenerate triangles (area (m,)), cut / rotated / collapsed edges and
+    the transitions' residuals, interior cones by turn (turns, gap (n,)) and corners outside any vertex fan."""
+    interior = ~boundary
+    return {
         "flipped_triangles": int((area < -AREA_TOL).sum()),
         "degenerate_triangles": int((np.abs(area) <= AREA_TOL).sum()),
         "cut_edges": int(edges["cut"].sum()),
@@ -139,9 +155,7 @@ def extract_quads(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> Ex
         "cones_half_turn": int(((turns == 2) & interior).sum()),
         "cones_off_the_grid": int((gap > RESIDUAL_TOL).sum()),
         "nonmanifold_vertex_corners": int((fan_index < 0).sum()),
-        "seconds": {k: round(v, 4) for k, v in times.items()},
     }
-    return ExtractResult(vertices=nodes["position"][used], quads=quads, report=report)
 
 
 def warm_up() -> None:
@@ -260,7 +274,8 @@ def _signed_areas(UV: np.ndarray) -> np.ndarray:
 
 
 def _nodes(V, F, UV, valid, edges, start_f, start_c, boundary) -> dict:
-    """Vertex, edge and face nodes with global ids: grid flag, 3D position, cyclic flag."""
+    """Vertex, edge and face nodes: their global ids (:class:`extract_kernels.NodeIds`), and per node
+    the grid flag, 3D position, surface normal and cyclic flag."""
     nv = len(V)
     has = start_f >= 0
     u = np.zeros((nv, 2))
@@ -285,10 +300,9 @@ def _nodes(V, F, UV, valid, edges, start_f, start_c, boundary) -> dict:
     cyclic = np.concatenate([~boundary[vids], edges["of"][en_edge] >= 0, np.ones(len(fn_face), bool)])
     position = np.concatenate([V[vids], en_pos, fn_pos])
     normal = surface_normals(V, F, vids, np.stack([cf, edges["of"][en_edge]], 1), fn_face)
+    ids = K.NodeIds(vnode, en_start, en_s, en_t, en_lam, len(vids), fn_start, fn_pts, len(vids) + len(en_s))
     return {
-        "vnode": vnode, "en_start": en_start, "en_s": en_s, "en_t": en_t, "en_lam": en_lam, "edge0": len(vids),
-        "fn_start": fn_start, "fn_pts": fn_pts, "face0": len(vids) + len(en_s),
-        "count": len(grid), "grid": grid, "cyclic": cyclic, "position": position, "normal": normal,
+        "ids": ids, "count": len(grid), "grid": grid, "cyclic": cyclic, "position": position, "normal": normal,
         "grid_kind": kind[grid],
     }
 

@@ -14,6 +14,7 @@ triangle, or along a mesh edge that lies on an iso-line (counted once, by the ed
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -234,44 +235,81 @@ def _angle_key(sector, direction, sx, sy, clockwise):
     return sector * 8.0 + ang
 
 
-@njit(cache=True)
-def _find_edge_node(e, f, ax, k, edge_cf, nbr_rot, nbr_t, l, en_start, en_s, en_t, edge_node0):
-    """Global id of the node where iso-line (ax, k) of face f's chart meets edge e, or -1."""
-    if edge_cf[e] != f:
-        r = nbr_rot[f, l]
-        D = (ax + r) % 4
-        ax2 = D % 2
-        sigma = 1 if D < 2 else -1
-        k = sigma * k + nbr_t[f, l, ax2]
-        ax = ax2
-    for x in range(en_start[e], en_start[e + 1]):
-        v = en_s[x] if ax == 0 else en_t[x]
-        if v == k:
-            return edge_node0 + x
-    return -1
+class Charts(NamedTuple):
+    """Per face its chart and the transitions into its neighbours' charts; per corner its place in its fan."""
+
+    faces: np.ndarray  # (m,3) vertex ids
+    uv: np.ndarray  # (m,3,2) corner (s,t), consistent around every vertex
+    flipped: np.ndarray  # (m,) bool: negative uv area
+    face_edges: np.ndarray  # (m,3) edge id of local edge l (corner l -> l+1)
+    nbr_rot: np.ndarray  # (m,3) quarter turns of the transition into the face across local edge l
+    nbr_t: np.ndarray  # (m,3,2) its integer translation
+    fan_index: np.ndarray  # (m,3) position of the corner in its vertex's fan
+    fan_size: np.ndarray  # (n,) corners in each vertex's fan
 
 
-@njit(cache=True)
-def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, nbr_rot, nbr_t,
-           fan_index, fan_size, vnode, en_start, en_s, en_t, en_lam, edge_node0, fn_start, fn_pts,
-           face_node0):
-    """All iso-line pieces: (node_a, node_b, key_a, key_b, signed uv length) plus a count of
-    inconsistencies.
+class EdgeCharts(NamedTuple):
+    """Per edge the canonical face (whose chart holds the edge's nodes) and the other face, each with the
+    corner that starts its run of the edge."""
+
+    cf: np.ndarray  # (E,) canonical face
+    cl: np.ndarray  # (E,) its corner
+    of: np.ndarray  # (E,) other face, -1 on the boundary
+    ol: np.ndarray  # (E,) its corner
+
+
+class NodeIds(NamedTuple):
+    """Nodes of the iso-line graph: vertex nodes, then edge nodes from ``edge0``, then face nodes from ``face0``."""
+
+    vnode: np.ndarray  # (n,) node of each mesh vertex, -1 where no coordinate is integer
+    en_start: np.ndarray  # (E+1,) CSR of the edge nodes (see :func:`edge_nodes`)
+    en_s: np.ndarray  # (q_e,) integer s of each edge node, SENTINEL where not integer
+    en_t: np.ndarray  # (q_e,) integer t, likewise
+    en_lam: np.ndarray  # (q_e,) parameter along the edge in the canonical chart
+    edge0: int
+    fn_start: np.ndarray  # (m+1,) CSR of the face nodes (see :func:`face_nodes`)
+    fn_pts: np.ndarray  # (q_f,2) their integer (s, t)
+    face0: int
+
+
+def pieces(charts: Charts, edges: EdgeCharts, nodes: NodeIds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """All iso-line pieces: (node_a, node_b, key_a, key_b, signed uv length), each (p,), plus a
+    count of inconsistencies.
 
     key_x is the sortable direction of the piece leaving node x (see :func:`_angle_key`).
     Iso-lines run through flipped and degenerate triangles too (so a fold-over without grid
     points inside does not cut the quad edges that pass it); in a flipped triangle angles are
     measured clockwise, which is counter-clockwise on the surface.
     """
-    m = faces.shape[0]
-    ne = edge_cf.shape[0]
+    # plain tuples: numba types a NamedTuple argument in Python (about 0.3 ms a call), a tuple in C
+    return _pieces(tuple(charts), tuple(edges), tuple(nodes))
+
+
+@njit(cache=True)
+def _pieces(charts, edges, nodes):
+    """:func:`pieces` on the three records as plain tuples, in their fields' order."""
     cap = 64
-    pa = np.empty(cap, np.int64)
-    pb = np.empty(cap, np.int64)
-    ka = np.empty(cap, np.float64)
-    kb = np.empty(cap, np.float64)
-    plen = np.empty(cap, np.float64)
-    n = 0
+    out = (np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.float64), np.empty(cap, np.float64),
+           np.empty(cap, np.float64))
+    out, n, face_problems = _face_pieces(charts, edges, nodes, out, 0)
+    out, n, edge_problems = _edge_pieces(charts, edges, nodes, out, n)
+    pa, pb, ka, kb, plen = out
+    return pa[:n], pb[:n], ka[:n], kb[:n], plen[:n], face_problems + edge_problems
+
+
+@njit(cache=True)
+def _face_pieces(charts, edges, nodes, out, n):
+    """Append the pieces inside triangles to ``out`` (from entry n): per face and iso-line, the
+    segments between consecutive nodes along it. Returns out, the new count and the iso-lines
+    that do not cross the triangle at exactly two consistent nodes.
+
+    The per-line helpers take arrays, not the records: records passed once per line make this
+    loop about 1.5 times slower.
+    """
+    faces, uv, flipped, face_edges, nbr_rot, nbr_t, fan_index, _ = charts
+    edge_cf, _, _, _ = edges
+    vnode, en_start, en_s, en_t, _, edge0, fn_start, fn_pts, face0 = nodes
+    m = faces.shape[0]
     problems = 0
     buf = 3
     for f in range(m):
@@ -286,6 +324,7 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
             cmin = min(uv[f, 0, ax], uv[f, 1, ax], uv[f, 2, ax])
             cmax = max(uv[f, 0, ax], uv[f, 1, ax], uv[f, 2, ax])
             for k in range(int(math.floor(cmin)) + 1, int(math.ceil(cmax))):
+                # where the line enters and leaves the triangle: a corner or an edge node
                 nb = 0
                 bad = False
                 for l in range(3):
@@ -294,58 +333,87 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
                     cj = uv[f, l1, ax]
                     if ci == k:
                         node = vnode[faces[f, l]]
-                        if node < 0:
-                            bad = True
-                        bnode[nb] = node
-                        bpos[nb] = uv[f, l, ot]
-                        bkind[nb] = 2
-                        bloc[nb] = l
-                        nb += 1
+                        pos = uv[f, l, ot]
+                        kind = 2
                     elif (ci - k) * (cj - k) < 0.0:
                         lm = (k - ci) / (cj - ci)
                         e = face_edges[f, l]
-                        node = _find_edge_node(e, f, ax, k, edge_cf, nbr_rot, nbr_t, l, en_start,
-                                               en_s, en_t, edge_node0)
-                        if node < 0:
-                            bad = True
-                        bnode[nb] = node
-                        bpos[nb] = uv[f, l, ot] + lm * (uv[f, l1, ot] - uv[f, l, ot])
-                        bkind[nb] = 1
-                        bloc[nb] = l
-                        nb += 1
+                        ax_e, k_e = (ax, k) if edge_cf[e] == f else _in_neighbour_chart(ax, k, nbr_rot[f, l], nbr_t[f, l])
+                        node = _edge_node(e, ax_e, k_e, en_start, en_s, en_t, edge0)
+                        pos = uv[f, l, ot] + lm * (uv[f, l1, ot] - uv[f, l, ot])
+                        kind = 1
+                    else:
+                        continue
+                    bad = bad or node < 0
+                    bnode[nb] = node
+                    bpos[nb] = pos
+                    bkind[nb] = kind
+                    bloc[nb] = l
+                    nb += 1
                 if nb != 2 or bad:
                     problems += 1
                     continue
                 for x in range(fn_start[f], fn_start[f + 1]):
                     if fn_pts[x, ax] == k:
-                        bnode[nb] = face_node0 + x
+                        bnode[nb] = face0 + x
                         bpos[nb] = fn_pts[x, ot]
                         bkind[nb] = 0
                         bloc[nb] = 0
                         nb += 1
-                # insertion sort along the line
-                for i in range(1, nb):
-                    j = i
-                    while j > 0 and bpos[j - 1] > bpos[j]:
-                        bnode[j - 1], bnode[j] = bnode[j], bnode[j - 1]
-                        bpos[j - 1], bpos[j] = bpos[j], bpos[j - 1]
-                        bkind[j - 1], bkind[j] = bkind[j], bkind[j - 1]
-                        bloc[j - 1], bloc[j] = bloc[j], bloc[j - 1]
-                        j -= 1
+                _sort_along_line(nb, bnode, bpos, bkind, bloc)
                 d_up = 1 if ax == 0 else 0  # moving towards larger other-coordinate
                 for i in range(nb - 1):
-                    if n == cap:
-                        cap *= 2
-                        pa, pb, ka, kb, plen = _grow_pieces(pa, pb, ka, kb, plen, cap)
-                    plen[n] = (bpos[i + 1] - bpos[i]) * (-1.0 if flipped[f] else 1.0)
-                    pa[n] = bnode[i]
-                    pb[n] = bnode[i + 1]
-                    ka[n] = _face_key(f, bkind[i], bloc[i], d_up, uv, flipped, edge_cf, face_edges, fan_index)
-                    kb[n] = _face_key(f, bkind[i + 1], bloc[i + 1], (d_up + 2) % 4, uv, flipped,
-                                      edge_cf, face_edges, fan_index)
+                    length = (bpos[i + 1] - bpos[i]) * (-1.0 if flipped[f] else 1.0)
+                    key_a = _face_key(f, bkind[i], bloc[i], d_up, uv, flipped, edge_cf, face_edges, fan_index)
+                    key_b = _face_key(f, bkind[i + 1], bloc[i + 1], (d_up + 2) % 4, uv, flipped, edge_cf, face_edges,
+                                      fan_index)
+                    out = _append_piece(out, n, bnode[i], bnode[i + 1], key_a, key_b, length)
                     n += 1
-    # pieces along mesh edges that lie on an iso-line
-    for e in range(ne):
+    return out, n, problems
+
+
+@njit(cache=True)
+def _in_neighbour_chart(ax, k, r, t):
+    """Iso-line (ax, k) of a chart as (axis, value) in the chart that transition (r, t) maps it to."""
+    D = (ax + r) % 4
+    ax2 = D % 2
+    sigma = 1 if D < 2 else -1
+    return ax2, sigma * k + t[ax2]
+
+
+@njit(cache=True)
+def _edge_node(e, ax, k, en_start, en_s, en_t, edge0):
+    """Global id of the node of edge e on iso-line (ax, k) of the edge's canonical chart, or -1."""
+    for x in range(en_start[e], en_start[e + 1]):
+        v = en_s[x] if ax == 0 else en_t[x]
+        if v == k:
+            return edge0 + x
+    return -1
+
+
+@njit(cache=True)
+def _sort_along_line(nb, bnode, bpos, bkind, bloc):
+    """Insertion sort of the first nb line nodes by their position ``bpos`` along the line."""
+    for i in range(1, nb):
+        j = i
+        while j > 0 and bpos[j - 1] > bpos[j]:
+            bnode[j - 1], bnode[j] = bnode[j], bnode[j - 1]
+            bpos[j - 1], bpos[j] = bpos[j], bpos[j - 1]
+            bkind[j - 1], bkind[j] = bkind[j], bkind[j - 1]
+            bloc[j - 1], bloc[j] = bloc[j], bloc[j - 1]
+            j -= 1
+
+
+@njit(cache=True)
+def _edge_pieces(charts, edges, nodes, out, n):
+    """Append the pieces along mesh edges that lie on an iso-line (each edge once, in its canonical
+    chart) to ``out`` from entry n. Returns out, the new count and the edges whose end vertices
+    have no node."""
+    faces, uv, _, _, _, _, fan_index, fan_size = charts
+    edge_cf, edge_cl, edge_of, edge_ol = edges
+    vnode, en_start, _, _, en_lam, edge0, _, _, _ = nodes
+    problems = 0
+    for e in range(edge_cf.shape[0]):
         f = edge_cf[e]
         g = edge_of[e]
         ca = edge_cl[e]
@@ -363,39 +431,32 @@ def pieces(faces, uv, flipped, face_edges, edge_cf, edge_cl, edge_of, edge_ol, n
         if va < 0 or vb < 0:
             problems += 1
             continue
-        key_a = fan_index[f, ca] * 8.0
-        vb_vertex = faces[f, cb]
-        key_b = fan_index[g, edge_ol[e]] * 8.0 if g >= 0 else fan_size[vb_vertex] * 8.0
+        key_b = fan_index[g, edge_ol[e]] * 8.0 if g >= 0 else fan_size[faces[f, cb]] * 8.0
         prev = va
-        prev_key = key_a
-        cnt = en_start[e + 1] - en_start[e]
+        prev_key = fan_index[f, ca] * 8.0
+        first = en_start[e]
+        cnt = en_start[e + 1] - first
         for i in range(cnt + 1):
             if i < cnt:
-                cur = edge_node0 + en_start[e] + i
+                cur = edge0 + first + i
                 cur_key_back = 8.0  # leaving an edge node towards the edge's start a
-                next_key = 0.0      # leaving it towards the end b
             else:
                 cur = vb
                 cur_key_back = key_b
-                next_key = 0.0
-            if n == cap:
-                cap *= 2
-                pa, pb, ka, kb, plen = _grow_pieces(pa, pb, ka, kb, plen, cap)
-            lam_prev = 0.0 if i == 0 else en_lam[en_start[e] + i - 1]
-            lam_cur = 1.0 if i == cnt else en_lam[en_start[e] + i]
-            plen[n] = (lam_cur - lam_prev) * math.hypot(b0 - a0, b1 - a1)
-            pa[n] = prev
-            pb[n] = cur
-            ka[n] = prev_key
-            kb[n] = cur_key_back
+            lam_prev = 0.0 if i == 0 else en_lam[first + i - 1]
+            lam_cur = 1.0 if i == cnt else en_lam[first + i]
+            length = (lam_cur - lam_prev) * math.hypot(b0 - a0, b1 - a1)
+            out = _append_piece(out, n, prev, cur, prev_key, cur_key_back, length)
             n += 1
             prev = cur
-            prev_key = next_key
-    return pa[:n], pb[:n], ka[:n], kb[:n], plen[:n], problems
+            prev_key = 0.0  # leaving the node towards the edge's end b
+    return out, n, problems
 
 
 @njit(cache=True)
 def _face_key(f, kind, loc, direction, uv, flipped, edge_cf, face_edges, fan_index):
+    """Key (see :func:`_angle_key`) of direction ``direction`` leaving a node of kind ``kind`` at local
+    edge or corner ``loc`` of face f (0: face node, 1: edge node, 2: vertex)."""
     if kind == 0:
         return float(direction)
     l1 = (loc + 1) % 3
@@ -406,6 +467,21 @@ def _face_key(f, kind, loc, direction, uv, flipped, edge_cf, face_edges, fan_ind
     else:
         sector = fan_index[f, loc]
     return _angle_key(sector, direction, sx, sy, flipped[f])
+
+
+@njit(cache=True)
+def _append_piece(out, n, a, b, key_a, key_b, length):
+    """``out`` (the piece buffers: end nodes, end keys, lengths) with piece n written, doubled first when full."""
+    pa, pb, ka, kb, plen = out
+    if n == pa.shape[0]:
+        cap = 2 * n
+        pa, pb, ka, kb, plen = _grow_i(pa, cap), _grow_i(pb, cap), _grow_f(ka, cap), _grow_f(kb, cap), _grow_f(plen, cap)
+    pa[n] = a
+    pb[n] = b
+    ka[n] = key_a
+    kb[n] = key_b
+    plen[n] = length
+    return pa, pb, ka, kb, plen
 
 
 @njit(cache=True)
@@ -420,12 +496,6 @@ def _grow_f(a, cap):
     b = np.empty(cap, np.float64)
     b[: a.shape[0]] = a
     return b
-
-
-@njit(cache=True)
-def _grow_pieces(pa, pb, ka, kb, plen, cap):
-    """The five piece buffers (end nodes, end keys, lengths) grown to ``cap`` entries."""
-    return _grow_i(pa, cap), _grow_i(pb, cap), _grow_f(ka, cap), _grow_f(kb, cap), _grow_f(plen, cap)
 
 
 @njit(cache=True)
@@ -587,3 +657,4 @@ def face_cycles(head, nxt, origin, max_len):
         else:
             non_quad += 1
     return quads[:nq], cycles, non_quad, open_walks
+

@@ -21,7 +21,7 @@ from core.mesh.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
 from core.quadrangulate import energy, jacobian
 from core.quadrangulate.cutgraph import build_cut
 from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
-from core.quadrangulate.seamless import build_system
+from core.quadrangulate.seamless import IsoLines, build_system
 
 #: fewer expected quads than this: the field's quads are larger than the mesh, refused before solving
 MIN_EXPECTED_QUADS = 0.25
@@ -133,7 +133,7 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     clock.stop()
 
     clock.start("seamless_system")
-    system = build_system(V, F, topo, m, cut, index4, jac, boundary_vertex, iso_edges, iso_faces, iso_dirs)
+    system = build_system(mesh, m, cut, index4, jac, IsoLines(edges=iso_edges, faces=iso_faces, dirs=iso_dirs))
     report.update(system.report)
     P = energy.local_corners(V, F, frames.x, frames.y)
     grads, area = energy.basis_gradients(P)
