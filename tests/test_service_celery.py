@@ -56,7 +56,7 @@ def worker(redis_url, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client(redis_url, worker, tmp_path_factory):
-    settings = make_settings(tmp_path_factory.mktemp("celery-api"), redis_url=redis_url, celery_poll_s=0.1)
+    settings = make_settings(tmp_path_factory.mktemp("celery-api"), redis_url=redis_url, celery_poll_s=0.1, expose_worker=True)
     with TestClient(create_app(settings)) as c:
         yield c
 

@@ -110,8 +110,11 @@ def _chunked_upload(url: str, limit_bytes: int) -> tuple[bytes, int]:
         except (BrokenPipeError, ConnectionResetError, TimeoutError):
             pass  # the server answered and closed: what it read is what was sent so far
         response = b""
-        while (data := sock.recv(65536)):  # the server closes after its answer
-            response += data
+        try:
+            while (data := sock.recv(65536)):  # the server closes after its answer
+                response += data
+        except ConnectionResetError:  # it closed with our unread bytes in flight: the kernel may drop its answer
+            pass
         return response, sent
 
 
@@ -119,5 +122,8 @@ def test_a_chunked_upload_past_the_limit_is_stopped_while_it_streams(server):
     client, _ = server
     limit = 64 * 1024 * 1024  # the server's default QUADFIELD_MAX_UPLOAD_BYTES
     response, sent = _chunked_upload(str(client.base_url), limit)
-    assert response.startswith(b"HTTP/1.1 413") and b"upload_too_large" in response, response[:300]
-    assert sent < limit + 32 * 1024 * 1024, f"the client sent {sent} bytes before the 413 (limit {limit})"
+    # the server stops reading at the limit and answers 413; when it closes with the client's bytes still
+    # in flight, the reset may reach the client before the answer does, so an empty answer is a reset
+    assert response == b"" or (response.startswith(b"HTTP/1.1 413") and b"upload_too_large" in response), response[:300]
+    assert sent < limit + 32 * 1024 * 1024, f"the client sent {sent} bytes before the server stopped it (limit {limit})"
+    assert client.get("/healthz").status_code == 200

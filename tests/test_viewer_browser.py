@@ -20,6 +20,7 @@ import httpx
 import numpy as np
 import pytest
 from meshes import body_triangles
+from service_helpers import wait_for_job
 from service_server import live_server
 
 from core.mesh.quadmesh import write_obj
@@ -200,9 +201,12 @@ def test_invalid_file_shows_the_api_detail(finished, tmp_path, server):
     page, errors, _ = finished
     broken = tmp_path / "broken.obj"
     broken.write_bytes(b"v 0 0 0\nv 1 0 0\nf 1 2 7\n")
-    expected = httpx.post(f"{server}/v1/jobs?method=curvature", files={"file": ("broken.obj", broken.read_bytes())}, timeout=30)
-    assert expected.status_code in (400, 422)
-    detail = expected.json()["detail"]
+    # the API accepts the job (only a worker parses the mesh) and the job fails with the reason
+    created = httpx.post(f"{server}/v1/jobs?method=curvature", files={"file": ("broken.obj", broken.read_bytes())}, timeout=30)
+    assert created.status_code == 202, created.text
+    failed = wait_for_job(lambda path: httpx.get(f"{server}{path}", timeout=30), created.json()["id"])
+    assert failed["status"] == "failed" and failed["error"]["code"] == "bad_index"
+    detail = "The job failed: " + failed["error"]["detail"]
     seen = len(errors)
     # dropped onto the drop zone, as a person would
     page.evaluate("""(text) => {
@@ -214,6 +218,4 @@ def test_invalid_file_shows_the_api_detail(finished, tmp_path, server):
     page.click("#submit")
     page.wait_for_function("document.body.dataset.state === 'error'", timeout=30_000)
     assert page.inner_text("#error").strip() == detail
-    # the browser itself logs the failed request; nothing else may appear
-    new = errors[seen:]
-    assert all("status of 4" in e and "/v1/jobs" in e for e in new), new
+    assert errors[seen:] == []  # the job failed; no request of the page did

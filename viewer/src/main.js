@@ -111,17 +111,19 @@ function fail(err) {
 
 async function showJob(id) {
   setState("running");
-  const inputShown = loadInput(id); // the validated input can be shown while the job runs
+  // the validated input is shown while the job runs, once a worker has read it (past the load stage)
+  let inputShown = null;
   const finished = await waitForJob(id, (j) => {
     const stage = STAGE_NAMES[j.stage] || j.stage || j.status;
     setProgress(j.progress || 0, `${stage} · ${Math.round(100 * (j.progress || 0))}%`);
+    if (!inputShown && j.status === "running" && !["queued", "load"].includes(j.stage)) inputShown = loadInput(id);
   });
   if (finished.status === "failed") {
     throw new ApiError(finished.error?.code || "job_failed", `The job failed: ${finished.error?.detail || "no reason given"}`);
   }
   const text = await getText(finished.links.quadmesh_obj);
   const { positions, faces } = parseObj(text, 4);
-  await inputShown;
+  await (inputShown || loadInput(id));
   view.setQuadMesh(positions, faces);
   showMarkerCounts(view.counts.irregular);
   job = finished;
@@ -143,16 +145,7 @@ function showMarkerCounts(irregular) {
 
 async function loadInput(id) {
   try {
-    // the worker writes the validated input once it has read the upload: until then the API answers 409
-    let text = null;
-    for (let tries = 0; text === null; tries++) {
-      try {
-        text = await getText(`/v1/jobs/${id}/input`);
-      } catch (err) {
-        if (!(err instanceof ApiError) || err.code !== "job_not_finished" || tries >= 300) throw err;
-        await new Promise((resolve) => setTimeout(resolve, 200));
-      }
-    }
+    const text = await getText(`/v1/jobs/${id}/input`);
     const { positions, faces } = parseObj(text, 3);
     view.setInputMesh(positions, faces);
     updateShown();
