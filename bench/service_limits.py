@@ -1,4 +1,4 @@
-"""Check the service's limits against a real ``quadfield serve --workers 2`` on 127.0.0.1 (issue 16).
+"""Check the service's limits against a real ``quadfield serve --workers 2`` on 127.0.0.1.
 
     .venv/bin/python bench/service_limits.py [--body out/body_T.obj]
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import os
 import select
 import shutil
@@ -407,8 +408,12 @@ def row_chunked_gigabyte(server: Server) -> Row:
 # --------------------------------------------------------------------------- row 3: synchronous flood
 
 
-def probe_healthz(url: str, stop: threading.Event, probes: list[tuple[float, float]]) -> None:
-    """GET /healthz every 50 ms until ``stop``, appending (seconds since the first probe, latency); a failure counts as 10 s."""
+def probe_healthz(url: str, stop, probes) -> None:
+    """GET /healthz every 50 ms until ``stop``, appending (seconds since the first probe, latency); a failure counts as 10 s.
+
+    Runs in a process of its own (see row_sync_flood): in the process that uploads the bodies, the uploading
+    threads would hold the probe back, and their wait would be counted as the server's.
+    """
     first = time.perf_counter()
     with httpx.Client(timeout=10) as client:
         while not stop.wait(0.05):
@@ -421,7 +426,12 @@ def probe_healthz(url: str, stop: threading.Event, probes: list[tuple[float, flo
 
 
 def post_sync(url: str, body: bytes, query: str, barrier: threading.Barrier) -> httpx.Response | None:
-    """POST /v1/quadmesh once every caller is ready (so they arrive together); None on a transport error."""
+    """POST /v1/quadmesh once every caller is ready (so they arrive together); None on a transport error.
+
+    The uploading thread runs at niceness 10 (Linux sets it per thread): real clients would upload from other
+    machines, and here they must not take the server's share of the two cores.
+    """
+    os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
     barrier.wait()
     try:
         return httpx.post(f"{url}/v1/quadmesh?{query}", files={"file": ("body.obj", body)}, timeout=180)
@@ -431,10 +441,13 @@ def post_sync(url: str, body: bytes, query: str, barrier: threading.Barrier) -> 
 
 def row_sync_flood(server: Server, body: bytes, count: int = 40) -> Row:
     """``count`` synchronous requests at once under a /healthz probe: the probe stays fast, the excess gets 503."""
-    probes: list[tuple[float, float]] = []
-    stop = threading.Event()
-    probe = threading.Thread(target=probe_healthz, args=(server.url, stop, probes), daemon=True)
+    spawn = multiprocessing.get_context("spawn")
+    manager = spawn.Manager()
+    probes, stop = manager.list(), manager.Event()
+    probe = spawn.Process(target=probe_healthz, args=(server.url, stop, probes), daemon=True)
     probe.start()
+    while not probes and probe.is_alive():  # the prober is up before the flood starts
+        time.sleep(0.05)
     barrier = threading.Barrier(count)
     started = time.perf_counter()
     try:
@@ -442,7 +455,9 @@ def row_sync_flood(server: Server, body: bytes, count: int = 40) -> Row:
             responses = list(pool.map(lambda _: post_sync(server.url, body, "method=curvature", barrier), range(count)))
     finally:
         stop.set()
-        probe.join()
+        probe.join(30)
+        probes = list(probes)
+        manager.shutdown()
     seconds = time.perf_counter() - started
     statuses = [r.status_code if r is not None else "transport error" for r in responses]
     ok200 = statuses.count(200)

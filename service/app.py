@@ -1,6 +1,7 @@
 """FastAPI application factory: wires settings, store, workers, metrics, routes and error handlers."""
 from __future__ import annotations
 
+import gc
 import threading
 from contextlib import asynccontextmanager
 
@@ -38,6 +39,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         ctx = _build_context(settings, metrics)
         app.state.ctx = ctx
         ctx.jobs.start()
+        # what start-up made (modules, the model's metadata) lives as long as the process: the collector need
+        # not walk it again, so a full collection under load takes milliseconds instead of a tenth of a second
+        gc.collect()
+        gc.freeze()
         threading.Thread(target=ctx.pool.warm_up, name="forkserver-warm-up", daemon=True).start()
         try:
             yield

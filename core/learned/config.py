@@ -7,7 +7,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
-from core.learned.spirals import DEFAULT_LENGTH
+#: vertices per spiral sequence (core.learned.spirals), the paper's k
+DEFAULT_LENGTH = 20
 
 
 @dataclass(frozen=True)

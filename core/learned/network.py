@@ -20,8 +20,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from core.learned.config import NetworkConfig
-from core.learned.spirals import DEFAULT_LENGTH, spirals
+from core.learned.config import DEFAULT_LENGTH, NetworkConfig
+from core.learned.spirals import spirals
 from core.mesh import face_frames
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-DEFAULT_LENGTH = 20
+from core.learned.config import DEFAULT_LENGTH
 
 
 @numba.njit(cache=True)

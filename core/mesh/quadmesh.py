@@ -86,10 +86,13 @@ def write_obj(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> None
 
 
 def obj_text(vertices: np.ndarray, faces: np.ndarray) -> str:
-    lines = ["# quadfield"]
-    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(vertices, float)]
-    lines += ["f " + " ".join(str(int(i) + 1) for i in f) for f in np.asarray(faces)]
-    return "\n".join(lines) + "\n"
+    """OBJ text of vertices (k,3) and faces (q,n), 1-based; one %-format call per block, not one per line."""
+    vertices = np.asarray(vertices, float).reshape(-1, 3)
+    faces = np.asarray(faces, np.int64)
+    width = faces.shape[1] if faces.ndim == 2 and len(faces) else 0
+    v_text = ("v %.9g %.9g %.9g\n" * len(vertices)) % tuple(vertices.ravel().tolist())
+    f_text = (("f" + " %d" * width + "\n") * len(faces)) % tuple((faces + 1).ravel().tolist()) if width else ""
+    return "# quadfield\n" + v_text + f_text
 
 
 def triangulate_quads(quads: np.ndarray) -> np.ndarray:
