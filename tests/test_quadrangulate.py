@@ -170,6 +170,14 @@ def test_target_faces_and_scale_set_the_size(torus_case):
     coarse = quadrangulate(mesh, ff, scale=2.0)
     assert abs(len(coarse.quads) - 48 * 24 / 4) <= 0.1 * 48 * 24 / 4
     assert _irregular_counts(coarse) == {}
+    own = quadrangulate(mesh, ff)
+    # the report says which sizes made the quads, and how many they were expected to give
+    assert result.report["sizes"]["from"] == "target_faces" and result.report["sizes"]["target_faces"] == 300
+    assert coarse.report["sizes"]["from"] == "scale" and coarse.report["sizes"]["scale"] == 2.0
+    assert own.report["sizes"]["from"] == "field" and own.report["sizes"]["scale"] == 1.0
+    for r in (result, coarse, own):
+        assert r.report["sizes"]["quads"] == len(r.quads)
+        assert 0.7 * r.report["sizes"]["expected_quads"] <= len(r.quads) <= 1.3 * r.report["sizes"]["expected_quads"]
 
 
 def test_several_components_are_each_quadrangulated(torus_case, cube_case):

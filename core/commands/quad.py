@@ -48,7 +48,8 @@ def _cmd_quad(args) -> int:
     if args.report:
         with open(args.report, "w") as fh:
             json.dump(out.report, fh, indent=1)
-    checks = out.report["checks"]
+    checks, sizes = out.report["checks"], out.report["sizes"]
+    print(f"sizes from {sizes['from']} (scale {sizes['scale']:.3g}): {sizes['expected_quads']:.0f} quads expected")
     print(
         f"{out.report['faces']} quads, {out.report['vertices']} vertices, "
         f"{len(out.report['singularities'])} singularities, {out.report['flipped_triangles']} flipped triangles, "

@@ -67,6 +67,14 @@ def quadrangulate(
         "irregular_vertices": {str(k): int(len(ids)) for k, ids in sorted(irregular.items())},
         "singularities": singularity_records(mesh.vertices, param.singular, param.index4),
         "flipped_triangles": int(param.report["flipped_triangles"]),
+        "sizes": {
+            # which sizes made the quads: the field's own lengths, a target count, or a scale on the field's lengths
+            "from": "target_faces" if target_faces is not None else "scale" if scale is not None else "field",
+            "scale": float(param.report["scale"]),
+            "target_faces": target_faces,
+            "expected_quads": float(param.report["expected_quads"]),
+            "quads": int(len(quads)),
+        },
         "timings": dict(clock.timings),
         "parametrization": param.report,
         "extraction": {k: v for k, v in extracted.report.items() if k != "seconds"},
