@@ -107,7 +107,7 @@ class QualityReport(BaseModel):
 
 
 class InputReport(BaseModel):
-    """What loading found and repaired (core.mesh.load.validate)."""
+    """What loading found and repaired (core.mesh.loading.validate)."""
 
     input_vertices: int
     input_faces: int

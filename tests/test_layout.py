@@ -75,3 +75,37 @@ def test_no_import_cycles_between_modules():
     for m in sorted(graph):
         if m not in state:
             assert visit(m, []) is None
+
+
+def test_quad_and_curvature_field_commands_do_not_import_torch(tmp_path):
+    """`quadfield quad --field` and `quadfield field --method curvature` never load the network's modules."""
+    import subprocess
+    import sys
+
+    from meshes import torus
+
+    from core.mesh.quadmesh import write_obj
+
+    write_obj(tmp_path / "t.obj", *torus(16, 8))
+    script = """
+import sys
+from core.cli import build_parser
+for argv in (["field", sys.argv[1], "-o", sys.argv[2], "--method", "curvature"],
+             ["quad", sys.argv[1], "--field", sys.argv[2], "-o", sys.argv[3]]):
+    args = build_parser().parse_args(argv)
+    assert args.func(args) == 0
+print(sorted(m for m in ("torch", "training.losses", "core.learned.network") if m in sys.modules))
+"""
+    out = subprocess.run([sys.executable, "-c", script, str(tmp_path / "t.obj"), str(tmp_path / "f.json"), str(tmp_path / "q.obj")],
+                         capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_runtime_dependencies_are_the_services_own():
+    """pymeshlab is the peer of one benchmark, not a dependency of the service."""
+    import tomllib
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    runtime = {d.split(">")[0].split("=")[0].split(";")[0].strip() for d in project["dependencies"]}
+    assert "pymeshlab" not in runtime and "pymeshlab" in " ".join(project["optional-dependencies"]["dev"])

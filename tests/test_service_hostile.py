@@ -257,3 +257,28 @@ def test_every_code_the_service_can_send_is_in_the_registry():
         raised |= set(re.findall(r'code="([a-z_]+)"', source))
         raised |= set(re.findall(r'send_error\(\s*send,\s*\d{3},\s*"([a-z_]+)"', source))
     assert raised - cli_only - set(ERROR_CODES) == set()
+
+
+def test_one_worker_pool_serves_synchronous_requests_and_jobs(client):
+    ctx = client.app.state.ctx
+    assert ctx.jobs.executor.pool is ctx.pool and ctx.pool.size == ctx.settings.workers
+
+
+def test_the_api_process_never_parses_a_mesh(client, monkeypatch):
+    """The API sniffs and stores; only the worker process calls the parser."""
+    import core.mesh.loading
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the API process parsed an upload")
+
+    monkeypatch.setattr(core.mesh.loading, "_parse", refuse)  # every load() in this process goes through it
+    r = client.post("/v1/quadmesh?method=curvature", files={"file": ("t.obj", small_torus())})
+    assert r.status_code == 200  # the worker, a process of its own, parsed it
+    job = wait_for_job(client.get, client.post("/v1/jobs?method=curvature", files={"file": ("t.obj", small_torus())}).json()["id"])
+    assert job["status"] == "succeeded"
+
+
+def test_the_job_schema_types_the_quality_and_the_report(client):
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    assert {"QualityReport", "Topology", "Hausdorff", "JobReport", "InputReport"} <= set(schemas)
+    assert set(schemas["Topology"]["properties"]) >= {"closed", "manifold_edges", "components", "euler_characteristic"}

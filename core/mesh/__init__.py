@@ -3,7 +3,7 @@
 The names most callers need are importable from here: ``from core.mesh import load, TriMesh, MeshError``.
 """
 from core.errors import MeshError
-from core.mesh.load import SUPPORTED_FORMATS, detect_format, load, read_obj_polygons, validate
+from core.mesh.loading import SUPPORTED_FORMATS, detect_format, load, read_obj_polygons, validate
 from core.mesh.trimesh import EdgeTopology, FaceFrames, TriMesh, boundary_vertex_mask, edge_topology, face_frames, unique_pairs
 
 __all__ = [
