@@ -30,6 +30,7 @@ def torus_files(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_gt_field_curvature_field_and_compare(torus_files):
     d = torus_files
     run("gt-field", "--quad", str(d / "Q.obj"), "--tri", str(d / "T.obj"), "-o", str(d / "gt.json"))
@@ -53,6 +54,7 @@ def test_gt_field_curvature_field_and_compare(torus_files):
     assert same["mean_angle_deg"] < 1e-4 and same["pct_below_4_35"] == 100.0
 
 
+@pytest.mark.slow
 def test_errors_are_one_line_and_non_zero(torus_files, tmp_path):
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")

@@ -80,6 +80,7 @@ def test_no_edge_of_q_or_q_prime_survives(built):
         assert surviving_edges(TV, TF, Q2V, Q2F) == 0
 
 
+@pytest.mark.slow
 def test_surviving_edges_finds_edges_that_survive(model):
     """The check can fail: a triangulation of Q' keeps all of Q's (and Q''s) edges."""
     from meshes import body_quads

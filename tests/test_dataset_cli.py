@@ -17,6 +17,7 @@ def _run(argv):
     return exc.value.code
 
 
+@pytest.mark.slow
 def test_show_draws_a_sample(tmp_path, capsys):
     spec = plan(1, 0, 0, seed=5)[0]
     path = tmp_path / "s.npz"

@@ -100,6 +100,7 @@ def test_mirrored_pose_unit_is_the_mirror_image(model):
     assert np.abs(right[mirror] * [-1, 1, 1] - left).max() < 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(0, 60, 6))
 def test_training_poses_keep_edge_lengths_plausible(model, index):
     """Posing (LBS) stretches or squeezes Q edges only within plausible bounds.

@@ -170,6 +170,7 @@ def test_a_two_triangle_plane_is_resampled_to_the_network_resolution():
     assert edges.max() < 4 * edges.mean()
 
 
+@pytest.mark.slow
 def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
     """A z-up copy of a mesh with up=(0, 0, 1) gets the y-up mesh's field, turned with it; so does
     a z-up copy facing -y (Blender's axes) with forward=(0, -1, 0)."""
@@ -196,6 +197,7 @@ def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
         rotation_to_y([0, 0, 0])
 
 
+@pytest.mark.slow
 def test_a_finer_input_gets_its_transferred_patches_evened_out():
     from core.mesh import edge_topology
 

@@ -80,6 +80,7 @@ def test_density_fidelity_ignores_global_scale_but_not_grading():
     assert s.edge_flow.p90_deg < 1e-6  # grading keeps the directions
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not MAKEHUMAN.exists(), reason="MakeHuman assets not available")
 def test_makehuman_expert_against_its_catmull_clark_step():
     QV, QF = body_q()
@@ -133,6 +134,7 @@ def _torus_sample_with_q(path, n_major: int, n_minor: int) -> None:
              quad_vertices=qv.astype(np.float32), quad_faces=qf.astype(np.int32), subject="test-s0000")
 
 
+@pytest.mark.slow
 def test_evaluate_scores_the_layout_of_each_method_where_samples_store_q(tmp_path):
     from training.evaluate import evaluate
 

@@ -96,6 +96,7 @@ def test_rotated_input_keeps_frames_orthonormal(torus_input):
     assert torch.allclose(r.x, mi.x @ R.T) and torch.allclose(torch.linalg.cross(r.n, r.x), r.y, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_one_training_step_reduces_the_loss_on_a_fixed_target():
     from training.losses import FrameLoss
 

@@ -238,6 +238,7 @@ def test_a_map_collapsed_onto_a_line_is_refused_not_traced():
     assert err.value.code == "parametrization_failed" and "collapsed" in err.value.detail
 
 
+@pytest.mark.slow
 def test_cli_writes_quads(tmp_path, torus_case):
     mesh, ff = torus_case
     write_obj(tmp_path / "t.obj", mesh.vertices, mesh.faces)
@@ -265,6 +266,7 @@ def test_cli_writes_quads(tmp_path, torus_case):
     assert ply.returncode == 2 and ".obj" in ply.stderr and "Traceback" not in ply.stderr
 
 
+@pytest.mark.slow
 def test_cli_curvature_method(tmp_path):
     V, F = torus()
     write_obj(tmp_path / "t.obj", V, F)

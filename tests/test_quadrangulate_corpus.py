@@ -177,14 +177,14 @@ CASES = {
     "noisy-sphere/curvature": (_plain(_noisy_sphere), "curvature", False, False),
     "flat-ellipsoid/curvature": (_plain(_flat_ellipsoid), "curvature", False, False),
     "thin-box/curvature": (_plain(_thin_box), "curvature", False, False),
-    "body5k/gt": (_body(5000), "gt", True, False),
-    "body10k/gt": (_body(10000), "gt", True, False),
+    "body5k/gt": (_body(5000), "gt", True, True),
+    "body10k/gt": (_body(10000), "gt", True, True),
     "body20k/gt": (_body(20000), "gt", True, True),
     "body80k/gt": (_body(80000), "gt", True, True),
-    "body10k/curvature": (_body(10000), "curvature", True, False),
+    "body10k/curvature": (_body(10000), "curvature", True, True),
     "body10k/learned": (_body(10000), "learned", True, True),
     "body40k/learned": (_body(40000), "learned", True, True),  # finer than the network's mesh: transferred
-    "body10k-cut/curvature": (_plain(lambda: _body_cut(10000)), "curvature", True, False),
+    "body10k-cut/curvature": (_plain(lambda: _body_cut(10000)), "curvature", True, True),
     "makehuman-a/gt": (_mh(0), "gt", True, True),
     "makehuman-b/gt": (_mh(1), "gt", True, True),
     "makehuman-b/learned": (_mh(1), "learned", True, True),
@@ -303,6 +303,7 @@ def test_corpus_input_gives_a_valid_quad_mesh_or_a_clear_error(name):
     check_row(run_case(name))
 
 
+@pytest.mark.slow
 def test_a_blown_up_parametrization_is_refused_with_its_cause(monkeypatch):
     # the principal-direction field of a capsule turns once around each pole (index +1, a
     # valence-0 cone): the seamless map folds and the error says why instead of extracting millions of quads.

@@ -24,6 +24,7 @@ def test_broken_checkpoint_is_reported_not_fatal(tmp_path):
         assert c.post("/v1/fields?method=curvature", files={"file": ("m.obj", small_torus())}).status_code == 200
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not SHIPPED.is_file(), reason="models/default.pt has not been trained and committed yet")
 def test_shipped_checkpoint_serves_learned_fields(tmp_path):
     with TestClient(create_app(make_settings(tmp_path, checkpoint=SHIPPED))) as c:

@@ -74,6 +74,7 @@ def test_extra_datasets_add_training_samples(dataset, tmp_path):
     assert ckpt["manifest_sha256"] == manifest_hash(dataset) + "+" + manifest_hash(extra)
 
 
+@pytest.mark.slow
 def test_training_learns(dataset, tmp_path):
     log_dir = tmp_path / "learn"
     train(TrainOptions(data=str(dataset), out=str(log_dir), epochs=3, epoch_steps=25, lr=2e-3, lr_decay=1.0, faces_per_step=400, progress=False))
@@ -190,6 +191,7 @@ def test_evaluate_writes_metrics_for_both_methods(dataset, tmp_path):
     assert (out / "angle_cdf.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_evaluate_with_tilt_turns_mesh_and_gt_together(dataset, tmp_path):
     """The curvature baseline is geometric, so a tilted copy scores the same; the tilt is exact."""
     from core.mesh import TriMesh
