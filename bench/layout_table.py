@@ -1,4 +1,4 @@
-"""Layout table (issue 14): three fields per test body, scored against the body's expert quad mesh Q.
+"""Layout table: three fields per test body, scored against the body's expert quad mesh Q.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/layout_table.py --data data/mh8k-test --split test \\
         --rows runs/layout-table/rows.jsonl [--every 2 --offset 0] [--workers 2] \\

@@ -1,4 +1,4 @@
-"""The user's view of speed (issue 19): a learned quad mesh over HTTP against Instant Meshes, end to end.
+"""The user's view of speed: a learned quad mesh over HTTP against Instant Meshes, end to end.
 
     .venv/bin/python bench/service.py [--sizes 10000 40000 160000] [--repeats 5] [--large-repeats 3]
 
