@@ -37,7 +37,7 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check core service training tests bench
+	$(BIN)/ruff check core service training tests bench clients
 
 clean:
 	rm -rf $(VENV) build *.egg-info viewer/node_modules service/static
