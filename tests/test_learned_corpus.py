@@ -1,0 +1,94 @@
+"""The learned method on meshes a user brings: each row gives a valid quad mesh of about the expected size,
+with as many pieces as the input, closed iff the input is.
+
+The rows are made in code from the MakeHuman body and simple shapes: upright and turned bodies, a body with
+separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a body with
+duplicated vertices, and a torus (genus 1, not a body).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from meshes import cube, sphere, torus
+
+from core.mesh import validate
+from core.mesh.quadmesh import face_components
+from core.mesh.remesh import isotropic_remesh
+from core.mesh.rotation import axis_rotation
+from core.pipeline import FieldRequest, QuadRequest, run
+from training.expert_body import body_triangles
+
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("makehuman_body")]
+
+#: the quad count may move within these factors of the expected one
+BOUNDS = (0.8, 1.25)
+
+
+def _body():
+    return body_triangles(20000)
+
+
+def _turned():
+    V, F = _body()
+    return V @ axis_rotation(np.array([0.6, 0.0, 0.8]), 1.2).T, F
+
+
+def _with_spheres():
+    V, F = _body()
+    s, t = sphere(3)
+    s = 0.4 * s
+    return np.vstack([V, s + [1.0, 7.5, 1.5], s + [-1.0, 7.5, 1.5]]), np.vstack([F, t + len(V), t + len(V) + len(s)])
+
+
+def _on_a_box():
+    V, F = _body()
+    c, t = cube(8, quads=False)
+    return np.vstack([V, c * [6.0, 0.5, 3.0] + [0.0, -8.7, 0.0]]), np.vstack([F, t + len(V)])
+
+
+def _with_a_hole():
+    V, F = _body()
+    top = np.argsort(V[F].mean(axis=1)[:, 1])[-40:]  # the crown of the head
+    return V, np.delete(F, top, axis=0)
+
+
+def _coarse():
+    return isotropic_remesh(*_body(), 1000)
+
+
+def _duplicated_vertices():
+    V, F = _body()
+    F = F.copy()
+    F[:50] = np.where(F[:50] < 100, F[:50] + len(V), F[:50])  # the first faces use copies of their vertices
+    return np.vstack([V, V[:100]]), F
+
+
+def _torus():
+    return torus(64, 32)
+
+
+#: name -> (mesh, expected quads); counts measured at the current code with OMP_NUM_THREADS=1
+CASES = {
+    "body20k": (_body, 56355),
+    "turned-body": (_turned, 57722),
+    "body+2-spheres": (_with_spheres, 91691),
+    "body-on-a-box": (_on_a_box, 67888),
+    "body-with-a-hole": (_with_a_hole, 56400),
+    "coarse-body-1k": (_coarse, 33886),  # the field keeps the expert's sizes: far more quads than triangles
+    "duplicated-vertices": (_duplicated_vertices, 56355),
+    "torus": (_torus, 20848),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_the_learned_method_gives_the_expected_outcome(name):
+    build, expected = CASES[name]
+    mesh = validate(*build())
+    out = run(mesh, FieldRequest("learned"), QuadRequest())
+    pieces, _ = face_components(mesh.faces, len(mesh.vertices))
+    topology, hausdorff = out.quality["topology"], out.quality["hausdorff"]
+    assert topology["manifold_edges"] and topology["consistently_oriented"]
+    assert topology["components"] == pieces
+    assert topology["closed"] == (not len(mesh.topology.boundary_edges))
+    assert hausdorff["quad_to_input"] <= 0.01
+    assert BOUNDS[0] * expected <= len(out.quads) <= BOUNDS[1] * expected, len(out.quads)
