@@ -10,12 +10,12 @@ warm-up run. Prints both and their ratio; the goal is at most 1.2.
 from __future__ import annotations
 
 import argparse
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from timing import median_seconds
 
 from core.fields.frame_field import load_json, save_json
 from core.fields.gt import gt_field
@@ -46,15 +46,6 @@ def cli(mesh_path: Path, field_path: Path, out: Path) -> None:
     subprocess.run([QUADFIELD, "quad", str(mesh_path), "--field", str(field_path), "-o", str(out)], check=True, capture_output=True)
 
 
-def median_seconds(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--faces", type=int, default=40000)
@@ -63,8 +54,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         mesh_path, field_path = write_case(Path(tmp), args.faces)
         quads = in_process(mesh_path, field_path)  # warm-up: compiled kernels are cached for both paths
-        inside = median_seconds(lambda: in_process(mesh_path, field_path), args.repeats)
-        outside = median_seconds(lambda: cli(mesh_path, field_path, Path(tmp) / "q.obj"), args.repeats)
+        inside = median_seconds(lambda: in_process(mesh_path, field_path), args.repeats, warm_up=False)
+        outside = median_seconds(lambda: cli(mesh_path, field_path, Path(tmp) / "q.obj"), args.repeats, warm_up=False)
     print(f"body of {args.faces} triangles, {quads} quads, median of {args.repeats}")
     print(f"in process (load + load_json + quadrangulate): {inside:.2f} s")
     print(f"quadfield quad --field (fresh process):         {outside:.2f} s")

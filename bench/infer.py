@@ -11,20 +11,10 @@ paper config's step on the same mesh. Medians of ``--repeats`` runs after one wa
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import torch
-
-
-def _median_seconds(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+from timing import median_seconds
 
 
 def _train_step_seconds(config: str, V, F, repeats: int) -> float:
@@ -45,7 +35,7 @@ def _train_step_seconds(config: str, V, F, repeats: int) -> float:
         loss.backward()
         opt.step()
 
-    return _median_seconds(step, repeats)
+    return median_seconds(step, repeats)
 
 
 def main() -> None:
@@ -86,8 +76,8 @@ def main() -> None:
         parts.update(resample=t1 - t0, network=t2 - t1, transfer=t4 - t3, smoothing=(t3 - t2) + (t5 - t4))
 
     timed_parts()
-    learned = _median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
-    curvature = _median_seconds(lambda: curvature_field(mesh), args.repeats)
+    learned = median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
+    curvature = median_seconds(lambda: curvature_field(mesh), args.repeats)
     print(f"learned_field   {learned:7.3f} s  (median; one first run's parts: resample {parts['resample']:.3f}, "
           f"spirals+network {parts['network']:.3f}, smoothing {parts['smoothing']:.3f}, transfer {parts['transfer']:.3f})")
     print(f"curvature_field {curvature:7.3f} s")

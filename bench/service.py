@@ -20,9 +20,7 @@ import contextlib
 import math
 import os
 import shlex
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,15 +30,13 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from live_service import REPO, Server, running
 
-REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # core/ and training/ from this checkout, as the server gets them (PYTHONPATH)
 
 from core.mesh.quadmesh import write_obj  # noqa: E402
 from training.expert_body import body_triangles  # noqa: E402
 
-#: the console script next to this interpreter, so the server's PID is the API process itself
-QUADFIELD = Path(sys.executable).with_name("quadfield")
 CHECKPOINT = REPO / "models" / "default.pt"
 METHODS = ("learned", "curvature")
 DEFAULT_SIZES = (10000, 40000, 160000)
@@ -50,7 +46,6 @@ SYNC_MAX_FACES = 200_000
 SYNC_TIME_LIMIT_S = 300.0
 REQUEST_TIMEOUT_S = SYNC_TIME_LIMIT_S + 60.0
 START_TIMEOUT_S = 120.0
-STOP_TIMEOUT_S = 30.0
 POLL_PERIOD_S = 0.2
 #: the job's top-level stages (service/pipeline.py and core/pipeline.py); ``quadrangulate.*`` are inside ``quadrangulate``
 STAGES = ("load", "field", "quadrangulate", "quality")
@@ -96,67 +91,11 @@ class Row:
 # --------------------------------------------------------------------------- the server
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def server_env(data_dir: Path) -> dict[str, str]:
-    """The caller's environment without QUADFIELD_* (defaults apply), plus the bench server's settings."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("QUADFIELD_")}
-    env.update({
-        "QUADFIELD_DATA_DIR": str(data_dir),
-        "QUADFIELD_CHECKPOINT": str(CHECKPOINT),
-        "QUADFIELD_SYNC_MAX_FACES": str(SYNC_MAX_FACES),
-        "QUADFIELD_SYNC_TIME_LIMIT_S": str(SYNC_TIME_LIMIT_S),
-        "PYTHONPATH": str(REPO),
-    })
-    return env
-
-
-def wait_ready(proc: subprocess.Popen, url: str, log: Path) -> None:
-    """Poll /readyz until it answers 200 (checkpoint loaded); fail with the log's tail if the server never does."""
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"quadfield serve exited with {proc.returncode}: {log.read_text(errors='replace')[-2000:]}")
-        with contextlib.suppress(httpx.TransportError):
-            if httpx.get(url + "/readyz", timeout=2).status_code == 200:
-                return
-        time.sleep(POLL_PERIOD_S)
-    raise RuntimeError(f"quadfield serve was not ready within {START_TIMEOUT_S:g} s: {log.read_text(errors='replace')[-2000:]}")
-
-
-def stop(proc: subprocess.Popen) -> None:
-    """SIGTERM, then SIGKILL after STOP_TIMEOUT_S; a no-op when the process has already ended."""
-    if proc.poll() is not None:
-        return
-    proc.terminate()
-    try:
-        proc.wait(STOP_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(STOP_TIMEOUT_S)
-
-
-@contextlib.contextmanager
-def serving(root: Path) -> Iterator[str]:
-    """Run ``quadfield serve --workers 2`` on a free loopback port with its data under ``root``; yields its URL."""
-    port = free_port()
-    url = f"http://127.0.0.1:{port}"
-    log = root / "server.log"
-    with open(log, "wb") as out:
-        proc = subprocess.Popen(
-            [str(QUADFIELD), "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", "2"],
-            cwd=REPO, env=server_env(root / "data"), stdout=out, stderr=subprocess.STDOUT,
-        )
-    try:
-        wait_ready(proc, url, log)
-        yield url
-    finally:
-        stop(proc)
+def speed_server(root: Path) -> Server:
+    """The repository's checkpoint (so method=learned works), synchronous limits raised for the 160k body; ready on /readyz."""
+    env = {"QUADFIELD_CHECKPOINT": str(CHECKPOINT), "QUADFIELD_SYNC_MAX_FACES": str(SYNC_MAX_FACES),
+           "QUADFIELD_SYNC_TIME_LIMIT_S": str(SYNC_TIME_LIMIT_S)}
+    return Server(root, env, ready_path="/readyz", start_timeout_s=START_TIMEOUT_S)
 
 
 # --------------------------------------------------------------------------- requests
@@ -331,7 +270,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="quadfield-speed-") as tmp:
         bodies = [make_body(n, Path(tmp)) for n in sorted(args.sizes)]
         instant_meshes(bodies[0], bodies[0].n // 2)  # warm-up: the first call in a process pays its one-time setup
-        with serving(Path(tmp)) as url, httpx.Client(base_url=url, timeout=REQUEST_TIMEOUT_S) as client:
+        with running(speed_server(Path(tmp))) as server, httpx.Client(base_url=server.url, timeout=REQUEST_TIMEOUT_S) as client:
             for body in bodies:
                 rows += measure_size(client, body, runs_for(body.n, args.repeats, args.large_repeats))
     print_growth(rows)

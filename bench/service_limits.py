@@ -26,15 +26,12 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
+from live_service import REPO, Server, running
 
-REPO = Path(__file__).resolve().parents[1]
-#: the console script next to this interpreter, so the server's PID is the API process itself
-QUADFIELD = Path(sys.executable).with_name("quadfield")
 COMMAND = ".venv/bin/python bench/service_limits.py"
 DEFAULT_BODY = REPO / "out" / "body_T.obj"
 MIB = 1 << 20
@@ -61,110 +58,26 @@ class Row:
 # --------------------------------------------------------------------------- the server process
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+class LimitsServer(Server):
+    """A server on method=curvature only (no checkpoint: it starts faster), one thread per job, and its own
+    TMPDIR, where starlette spools multipart uploads (measured in row 2)."""
 
-
-def server_env(data_dir: Path, tmp_dir: Path, extra: dict[str, str]) -> dict[str, str]:
-    """The caller's environment without QUADFIELD_* (so defaults apply), plus this server's dirs and ``extra``."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("QUADFIELD_")}
-    env.update({
-        "QUADFIELD_DATA_DIR": str(data_dir),
-        "QUADFIELD_CHECKPOINT": str(data_dir / "no-checkpoint.pt"),  # method=curvature only; starts faster
-        "TMPDIR": str(tmp_dir),  # starlette spools multipart files there: measured in row 2
-        "OMP_NUM_THREADS": "1",
-        "PYTHONPATH": str(REPO),
-    })
-    env.update(extra)
-    return env
-
-
-@dataclass
-class Server:
-    """A ``quadfield serve --workers 2`` subprocess with its own data dir, temp dir and log."""
-
-    root: Path
-    extra_env: dict[str, str] = field(default_factory=dict)
-    port: int = field(default_factory=free_port)
-    proc: subprocess.Popen | None = None
-
-    @property
-    def data_dir(self) -> Path:
-        return self.root / "data"
+    def __init__(self, root: Path, env: dict[str, str] | None = None):
+        super().__init__(root, {"QUADFIELD_CHECKPOINT": str(root / "data" / "no-checkpoint.pt"), "TMPDIR": str(root / "tmp"),
+                                "OMP_NUM_THREADS": "1", **(env or {})}, start_timeout_s=START_TIMEOUT_S)
 
     @property
     def tmp_dir(self) -> Path:
         return self.root / "tmp"
 
-    @property
-    def log_path(self) -> Path:
-        return self.root / "server.log"
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    @property
-    def pid(self) -> int:
-        assert self.proc is not None
-        return self.proc.pid
-
     def start(self) -> None:
-        """Start the process (log appended, so a restart keeps the earlier output) and wait for /healthz."""
-        self.data_dir.mkdir(parents=True, exist_ok=True)
         self.tmp_dir.mkdir(parents=True, exist_ok=True)
-        with open(self.log_path, "ab") as log:
-            self.proc = subprocess.Popen(
-                [str(QUADFIELD), "serve", "--host", "127.0.0.1", "--port", str(self.port), "--workers", "2"],
-                cwd=REPO, env=server_env(self.data_dir, self.tmp_dir, self.extra_env), stdout=log, stderr=subprocess.STDOUT,
-            )
-        self._wait_healthy()
-
-    def _wait_healthy(self) -> None:
-        """Poll /healthz until it answers 200; fail with the log's tail if the process exits or never answers."""
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"quadfield serve exited with {self.proc.returncode}: {self.log()[-2000:]}")
-            try:
-                if httpx.get(self.url + "/healthz", timeout=2).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.1)
-        raise RuntimeError(f"quadfield serve did not answer /healthz within {START_TIMEOUT_S:g} s: {self.log()[-2000:]}")
+        super().start()
 
     def warm_up(self, headers: dict[str, str] | None = None) -> None:
         """One tiny synchronous request: it waits for the forkserver's preload, which would skew the first row."""
         httpx.post(self.url + "/v1/quadmesh?method=curvature", files={"file": ("tet.obj", TETRAHEDRON)},
                    headers=headers or {}, timeout=120)
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
-
-    def stop(self, timeout: float = 20.0) -> None:
-        """SIGTERM, then SIGKILL after ``timeout``; a no-op when the process has already ended."""
-        if self.proc is None or self.proc.poll() is not None:
-            return
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-
-
-@contextmanager
-def running(server: Server) -> Iterator[Server]:
-    """Start ``server`` and stop it when the block ends, however it ends."""
-    try:
-        server.start()
-        yield server
-    finally:
-        server.stop()
 
 
 # --------------------------------------------------------------------------- measuring the server
@@ -538,7 +451,7 @@ def row_body_quality(server: Server, body: bytes) -> Row:
 
 def row_api_keys(root: Path) -> Row:
     """A server with QUADFIELD_API_KEYS=k1: /v1/model needs the key, /healthz does not."""
-    with running(Server(root, {"QUADFIELD_API_KEYS": "k1"})) as server:
+    with running(LimitsServer(root, {"QUADFIELD_API_KEYS": "k1"})) as server:
         bare = httpx.get(server.url + "/v1/model", timeout=10).status_code
         keyed = httpx.get(server.url + "/v1/model", headers={"Authorization": "Bearer k1"}, timeout=10).status_code
         health = httpx.get(server.url + "/healthz", timeout=10).status_code
@@ -581,7 +494,7 @@ def describe_end(doc: dict) -> str:
 
 def row_graceful_shutdown(root: Path, body: bytes, grace_s: float = 5.0) -> Row:
     """Two jobs, SIGTERM while one runs, restart on the same data dir: a quick clean exit, jobs ended with a reason."""
-    server = Server(root, {"QUADFIELD_SHUTDOWN_GRACE_S": f"{grace_s:g}"})
+    server = LimitsServer(root, {"QUADFIELD_SHUTDOWN_GRACE_S": f"{grace_s:g}"})
     with running(server):
         server.warm_up()
         ids = [submit_job(server.url, body, "method=curvature") for _ in range(2)]
@@ -590,7 +503,7 @@ def row_graceful_shutdown(root: Path, body: bytes, grace_s: float = 5.0) -> Row:
         exit_code = server.proc.returncode
     log = server.log()
     dirty = [word for word in ("Traceback", "BrokenPipeError") if word in log]
-    with running(Server(root, {"QUADFIELD_SHUTDOWN_GRACE_S": f"{grace_s:g}"})) as again:
+    with running(LimitsServer(root, {"QUADFIELD_SHUTDOWN_GRACE_S": f"{grace_s:g}"})) as again:
         ends = [httpx.get(f"{again.url}/v1/jobs/{job_id}", timeout=10).json() for job_id in ids]
     exit_text = f"{exit_s:.1f} s" if exit_s is not None else f"not within {4 * grace_s + 10:g} s (killed)"
     return Row(
@@ -629,7 +542,7 @@ def load_text() -> str:
 def measure_all(root: Path, body: bytes) -> list[Row]:
     """Rows 1–4 on one server, then the key server (5) and the shutdown server (6)."""
     rows: list[Row] = []
-    with running(Server(root / "main")) as server:
+    with running(LimitsServer(root / "main")) as server:
         server.warm_up()
         rows.append(guarded(bomb_check(1), lambda: row_face_bomb(server, 1)))
         rows.append(guarded(bomb_check(3), lambda: row_face_bomb(server, 3)))

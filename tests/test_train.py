@@ -143,15 +143,19 @@ def test_growing_dataset_without_manifest(dataset, tmp_path):
     assert [f.name for f in va] == ["train-s0002-p02.npz"] and len(tr) == 2
 
 
+def _torchrun_train(dataset, out: Path, *options: str, timeout: float = 300) -> None:
+    """`quadfield train` on 2 CPU ranks (gloo) under torchrun; it must end with status 0 within ``timeout``."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "core.cli",
+           "train", "--data", str(dataset), "--out", str(out), *options, "--lr", "1e-3", "--faces-per-step", "100", "--no-progress"]
+    proc = subprocess.run(cmd, cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 @pytest.mark.slow
 def test_torchrun_trains_with_ddp_on_cpu(dataset, tmp_path):
     out = tmp_path / "ddp"
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "core.cli",
-           "train", "--data", str(dataset), "--out", str(out), "--epochs", "1", "--epoch-steps", "2", "--lr", "1e-3",
-           "--faces-per-step", "100", "--no-progress"]
-    proc = subprocess.run(cmd, cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    _torchrun_train(dataset, out, "--epochs", "1", "--epoch-steps", "2")
     assert json.loads((out / "options.json").read_text())["world_size"] == 2
     log = json.loads((out / "log.json").read_text())
     assert log[-1]["step"] == 2
@@ -162,12 +166,7 @@ def test_torchrun_trains_with_ddp_on_cpu(dataset, tmp_path):
 def test_torchrun_stops_every_rank_at_max_steps(dataset, tmp_path):
     """--max-steps inside a later epoch: every rank leaves the epoch loop, none waits in an all-reduce."""
     out = tmp_path / "ddp-max"
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "core.cli",
-           "train", "--data", str(dataset), "--out", str(out), "--epochs", "4", "--epoch-steps", "2", "--max-steps", "3",
-           "--lr", "1e-3", "--faces-per-step", "100", "--no-progress"]
-    proc = subprocess.run(cmd, cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    _torchrun_train(dataset, out, "--epochs", "4", "--epoch-steps", "2", "--max-steps", "3", timeout=240)
     log = json.loads((out / "log.json").read_text())
     assert [r["step"] for r in log] == [2, 3]
 
