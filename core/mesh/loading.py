@@ -12,7 +12,7 @@ import numpy as np
 
 from core.errors import MeshError
 from core.mesh.sniff import sniff
-from core.mesh.trimesh import TriMesh, face_frames, unique_pairs
+from core.mesh.trimesh import TriMesh, edge_face_counts, face_frames, unique_pairs
 
 SUPPORTED_FORMATS = ("obj", "ply", "stl", "off", "glb", "gltf")
 DEFAULT_MAX_FACES = 2_000_000
@@ -197,9 +197,7 @@ def validate(
     report["removed_duplicate_faces"] = int(len(faces) - len(keep))
     faces = faces[np.sort(keep)]
 
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    _, counts = unique_pairs(edges, return_counts=True)
-    nonmanifold = int((counts > 2).sum())
+    nonmanifold = int((edge_face_counts(faces) > 2).sum())
     if nonmanifold:
         raise MeshError(
             "non_manifold",

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.mesh.trimesh import face_frames, unique_pairs
+from core.mesh.trimesh import edge_face_counts, face_frames
 
 #: edges longer than this many target edge lengths are bisected before remeshing
 LONG_EDGE = 8.0
@@ -44,8 +44,7 @@ def is_edge_manifold(faces: np.ndarray) -> bool:
     faces = np.asarray(faces, np.int64)
     if len(faces) == 0 or (faces[:, 0] == faces[:, 1]).any() or (faces[:, 1] == faces[:, 2]).any() or (faces[:, 0] == faces[:, 2]).any():
         return False
-    _, counts = unique_pairs(np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), return_counts=True)
-    return bool((counts <= 2).all())
+    return bool((edge_face_counts(faces) <= 2).all())
 
 
 def isotropic_remesh(

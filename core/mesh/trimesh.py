@@ -137,6 +137,12 @@ def edge_topology(faces: np.ndarray) -> EdgeTopology:
     return EdgeTopology(edges, edge_faces, edge_id.reshape(m, 3))
 
 
+def edge_face_counts(faces: np.ndarray) -> np.ndarray:
+    """How many of the triangles ``faces`` (m,3) use each of their unique edges: 2 inside a manifold, 1 on a boundary."""
+    _, counts = unique_pairs(np.sort(np.asarray(faces, np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), return_counts=True)
+    return counts
+
+
 def boundary_vertex_mask(topo: EdgeTopology, num_vertices: int) -> np.ndarray:
     """(n,) bool: vertices on a boundary edge, from :func:`edge_topology`'s result."""
     mask = np.zeros(num_vertices, dtype=bool)

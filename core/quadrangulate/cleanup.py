@@ -12,7 +12,7 @@ import igl
 import numpy as np
 
 from core.mesh import MeshError
-from core.mesh.quadmesh import topology_report
+from core.mesh.quadmesh import face_components, topology_report
 from core.quadrangulate.fragments import drop_fragments
 from core.quadrangulate.holes import fill_holes
 
@@ -120,16 +120,9 @@ def _disagreeing_components(tv: np.ndarray, t: np.ndarray, vertices: np.ndarray,
 
     ``t`` (q,3) is, per quad, the input triangle nearest to its first vertex.
     """
-    import scipy.sparse as sp
-    from scipy.sparse import csgraph
-
     tri_n = np.cross(tv[t[:, 1]] - tv[t[:, 0]], tv[t[:, 2]] - tv[t[:, 0]])
     tri_n /= np.maximum(np.linalg.norm(tri_n, axis=1, keepdims=True), 1e-300)
     q = vertices[quads]
     agreement = (np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1]) * tri_n).sum(axis=1)
-    n = len(vertices)
-    graph = sp.coo_matrix((np.ones(3 * len(quads)), (np.repeat(quads[:, 0], 3), quads[:, 1:].ravel())), shape=(n, n))
-    _, label = csgraph.connected_components(graph, directed=False)
-    comp = label[quads[:, 0]]
-    score = np.bincount(comp, weights=agreement, minlength=label.max() + 1)
-    return score[comp] < 0
+    _, comp = face_components(quads, len(vertices))
+    return np.bincount(comp, weights=agreement)[comp] < 0
