@@ -32,6 +32,7 @@ def test_obj_polygons_are_triangulated(tmp_path):
     assert mesh.num_faces == 4
 
 
+@pytest.mark.usefixtures("makehuman_body")
 def test_body_group_loads_from_path():
     mesh = load(BASE_OBJ)
     assert mesh.num_faces > 2 * 13378

@@ -24,7 +24,7 @@ def server(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def body_obj():
+def body_obj(makehuman_body):
     return obj_bytes(*body_triangles(BODY_FACES))
 
 

@@ -1,5 +1,6 @@
 """core.mesh.subdivide: Catmull–Clark on closed and open quad meshes."""
 import numpy as np
+import pytest
 from meshes import body_quads, cube, grid, torus
 
 from core.mesh.quadmesh import irregular_vertices, topology_report
@@ -10,6 +11,7 @@ def _irregular_counts(Q, n):
     return {k: len(v) for k, v in irregular_vertices(Q, n).items()}
 
 
+@pytest.mark.usefixtures("makehuman_body")
 def test_body_keeps_closedness_euler_and_irregular_vertices():
     V, Q = body_quads()
     assert len(Q) == 13378

@@ -106,7 +106,7 @@ def browser_page(server):
 
 
 @pytest.fixture(scope="module")
-def body_file(tmp_path_factory) -> Path:
+def body_file(tmp_path_factory, makehuman_body) -> Path:
     path = tmp_path_factory.mktemp("body") / "body.obj"
     write_obj(path, *body_triangles(BODY_FACES))
     return path
