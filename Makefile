@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test test-fast lint clean viewer
+.PHONY: install run test test-fast lint clean viewer blender-addon test-blender
 
 # the web viewer (viewer/ -> service/static/), built whenever npm exists; without it the API still runs
 NPM := $(shell command -v npm 2>/dev/null)
@@ -38,6 +38,28 @@ test-fast: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check core service training tests bench clients
+
+# the Blender add-on zip (clients/blender/ plus a copy of clients/quadfield_client.py); standard library only
+BLENDER_ADDON := dist/quadfield_blender.zip
+
+$(BLENDER_ADDON): clients/build_blender_addon.py clients/quadfield_client.py $(wildcard clients/blender/*.py)
+	$(PYTHON) clients/build_blender_addon.py $@
+
+blender-addon: $(BLENDER_ADDON)
+
+# the add-on inside real Blender: bpy from PyPI ('Blender as a Python module', Python 3.11) in its own venv,
+# never in .venv; tests/test_blender_addon.py runs it against a live server (QUADFIELD_BPY_PYTHON)
+BPY_VERSION ?= 4.2.0
+BPY_VENV := build/bpy-venv
+
+$(BPY_VENV)/.installed: $(STAMP)
+	rm -rf $(BPY_VENV)
+	$(BIN)/python -m venv $(BPY_VENV)
+	$(BPY_VENV)/bin/pip install bpy==$(BPY_VERSION)
+	touch $@
+
+test-blender: $(STAMP) $(BPY_VENV)/.installed
+	QUADFIELD_BPY_PYTHON=$(BPY_VENV)/bin/python $(BIN)/python -m pytest -q tests/test_blender_addon.py $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info viewer/node_modules service/static
