@@ -13,7 +13,6 @@ import json
 import math
 import sys
 
-import bmesh
 import bpy
 from mathutils import Vector
 
@@ -65,6 +64,8 @@ def quadrangulate(args: argparse.Namespace, source: bpy.types.Object) -> dict:
     (obj,) = set(bpy.data.objects) - before
     group = obj.vertex_groups["irregular"]
     in_group = sum(1 for v in obj.data.vertices for g in v.groups if g.group == group.index)
+    import bmesh  # the bpy module only offers it once bpy is imported
+
     topology = bmesh.new()
     topology.from_mesh(obj.data)
     closed_manifold = all(len(e.link_faces) == 2 for e in topology.edges)
