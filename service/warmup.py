@@ -1,9 +1,10 @@
-"""Imported by the worker pool's forkserver (see service.pool.PRELOAD): runs one tiny job there.
+"""Imported by the worker pool's forkserver (see service.pool.PRELOAD): runs tiny jobs there.
 
 Every job process is forked from the forkserver, so it inherits what this warm-up loaded:
-imported modules, numba kernels and libigl's lazily initialised parts. Without it each job
-pays about two seconds of start-up before doing any work. A failure here only costs that
-time back; it never stops the pool.
+imported modules, numba kernels, libigl's lazily initialised parts, the checkpoint and the
+learned method's own imports (the remesher alone imports for about a second). Without it
+each job pays that start-up before doing any work. A failure here only costs that time
+back; it never stops the pool.
 """
 from __future__ import annotations
 
@@ -21,21 +22,8 @@ def _tiny_torus_obj(n_major: int = 12, n_minor: int = 6) -> bytes:
     return obj_text(V.reshape(-1, 3), np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]])).encode()
 
 
-def warm_up() -> bool:
-    from service.pipeline import JobInput, run
-
-    try:
-        run(JobInput(mesh=_tiny_torus_obj(), format="obj", method="curvature"))
-        return True
-    except Exception:
-        return False
-
-
-WARMED = warm_up()
-
-
-def _load_checkpoint() -> None:
-    """Load the configured checkpoint here too, so job processes find it in core.learned.infer's cache."""
+def _checkpoint() -> str | None:
+    """The configured checkpoint, loaded here so job processes find it in core.learned.infer's cache."""
     try:
         from core.learned.infer import load_checkpoint
         from service.settings import get_settings
@@ -43,8 +31,24 @@ def _load_checkpoint() -> None:
         path = get_settings().checkpoint
         if path.is_file():
             load_checkpoint(str(path))
+            return str(path)
     except Exception:
         pass
+    return None
 
 
-_load_checkpoint()
+def warm_up() -> bool:
+    """A curvature quad mesh (quadrangulator, quality report) and, with a checkpoint, a learned field of a tiny torus."""
+    from service.pipeline import JobInput, run
+
+    try:
+        run(JobInput(mesh=_tiny_torus_obj(), format="obj", method="curvature"))
+        checkpoint = _checkpoint()
+        if checkpoint is not None:
+            run(JobInput(mesh=_tiny_torus_obj(), format="obj", method="learned", checkpoint=checkpoint, quadrangulate=False))
+        return True
+    except Exception:
+        return False
+
+
+WARMED = warm_up()
