@@ -160,8 +160,12 @@ def field_text(upload: UploadFile, limit: int) -> str:
         raise ApiError(422, "invalid_field", "The uploaded field is not valid JSON (it is not UTF-8 text).") from None
 
 
-def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, sync: bool, quadrangulate: bool, staging: Path) -> JobInput:
-    """Check everything the API can check cheaply, and write the upload to ``staging``; the worker parses and computes."""
+def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, sync: bool, quadrangulate: bool, staging: Path,
+                keep_field: bool = True) -> JobInput:
+    """Check everything the API can check cheaply, and write the upload to ``staging``; the worker parses and computes.
+
+    ``keep_field=False``: the request answers with the quad mesh only, so the worker does not keep the field's JSON.
+    """
     settings = ctx.settings
     fmt = upload.format()
     face_limit = settings.sync_max_faces if sync else settings.max_faces
@@ -191,7 +195,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
     return JobInput(
         mesh=b"", mesh_path=str(mesh_path), format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
         max_faces=face_limit, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
-        time_limit=0.9 * limit, quadrangulate=quadrangulate,
+        time_limit=0.9 * limit, quadrangulate=quadrangulate, keep_field=keep_field,
         up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
     )
 

@@ -42,6 +42,9 @@ class JobInput:
     checkpoint: str | None = None
     time_limit: float | None = None
     quadrangulate: bool = True
+    #: keep the frame field's JSON as a result (the synchronous quad mesh endpoint has no use for it, and making
+    #: it costs about half a second at 40k faces)
+    keep_field: bool = True
     #: the mesh's up and facing directions for the learned method (None: y-up, facing +z)
     up: list[float] | None = None
     forward: list[float] | None = None
@@ -77,7 +80,8 @@ class JobInput:
 
 @dataclass
 class PipelineResult:
-    field: dict
+    #: the frame field's JSON, None when the request did not ask to keep it
+    field: dict | None
     vertices: np.ndarray | None = None
     quads: np.ndarray | None = None
     quality: dict | None = None
@@ -93,7 +97,8 @@ class PipelineResult:
 
     def write(self, directory: Path) -> None:
         directory.mkdir(parents=True, exist_ok=True)
-        (directory / "field.json").write_text(json.dumps(self.field))
+        if self.field is not None:
+            (directory / "field.json").write_text(json.dumps(self.field))
         if self.input_faces is not None:
             write_input_mesh(directory / INPUT_FILE, self.input_vertices, self.input_faces)
         if self.quads is not None:
@@ -115,7 +120,7 @@ class PipelineResult:
         has_quads = d.get("quads") is not None
         has_input = d.get("input_faces") is not None
         return cls(
-            field=d["field"],
+            field=d.get("field"),
             vertices=np.asarray(d["vertices"], float).reshape(-1, 3) if has_quads else None,
             quads=np.asarray(d["quads"], np.int64).reshape(-1, 4) if has_quads else None,
             quality=d.get("quality"),
@@ -168,7 +173,8 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     if out.quads is not None:
         report["quadrangulation"] = _jsonable(out.report)
     timings = {"load": load_seconds, **out.timings}
-    return PipelineResult(out.field.to_json(), out.vertices, out.quads, out.quality, report, timings, mesh.vertices, mesh.faces)
+    field_json = out.field.to_json() if inp.keep_field else None
+    return PipelineResult(field_json, out.vertices, out.quads, out.quality, report, timings, mesh.vertices, mesh.faces)
 
 
 def _jsonable(value):

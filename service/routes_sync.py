@@ -64,7 +64,7 @@ def quadmesh(
 ) -> Response:
     work = _work_dir(ctx)
     try:
-        inp = build_input(ctx, upload, options, sync=True, quadrangulate=True, staging=work)
+        inp = build_input(ctx, upload, options, sync=True, quadrangulate=True, staging=work, keep_field=False)
         summary = _run(ctx, inp, request, work)
         vertices, quads = pipeline.read_quadmesh(work)
         body = export(vertices, quads, output_format)
