@@ -59,7 +59,7 @@ $(BPY_VENV)/.installed: $(STAMP)
 	touch $@
 
 test-blender: $(STAMP) $(BPY_VENV)/.installed
-	QUADFIELD_BPY_PYTHON=$(BPY_VENV)/bin/python $(BIN)/python -m pytest -q tests/test_blender_addon.py $(PYTEST_ARGS)
+	QUADFIELD_BPY_PYTHON=$(CURDIR)/$(BPY_VENV)/bin/python $(BIN)/python -m pytest -q tests/test_blender_addon.py $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info viewer/node_modules service/static

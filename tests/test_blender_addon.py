@@ -252,7 +252,8 @@ def test_cancel_stops_the_wait_and_deletes_the_job(addon, server):
 
 def blender_command() -> list[str] | None:
     """How to run a script in Blender: QUADFIELD_BPY_PYTHON (a Python with bpy), build/bpy-venv, or `blender`."""
-    python = os.environ.get("QUADFIELD_BPY_PYTHON") or str(REPO / "build" / "bpy-venv" / "bin" / "python")
+    # absolute, not resolved: a venv's python is a link to the base interpreter, which has no bpy
+    python = os.path.abspath(os.environ.get("QUADFIELD_BPY_PYTHON") or REPO / "build" / "bpy-venv" / "bin" / "python")
     if Path(python).is_file():
         probe = subprocess.run([python, "-c", "import bpy"], capture_output=True, timeout=120)
         if probe.returncode == 0:
