@@ -47,17 +47,22 @@ def smooth_frames(
         y = x[g]
         return y * cos + np.cross(k, y) * sin + k * (k * y).sum(axis=1, keepdims=True) * (1.0 - cos)
 
+    ff = np.concatenate([f, f])
     for _ in range(passes):
-        ug, vg = carried(u), carried(v)
-        pull_u = np.zeros_like(u)
-        pull_v = np.zeros_like(v)
+        ug, vg, uf, vf = carried(u), carried(v), u[f], v[f]
+        steps_u, steps_v = [], []
         for a, b in ((ug, vg), (vg, ug)):  # both orderings, each by how well it matches (a tie blends them)
-            a = a * np.where((a * u[f]).sum(axis=1) < 0, -1.0, 1.0)[:, None]
-            b = b * np.where((b * v[f]).sum(axis=1) < 0, -1.0, 1.0)[:, None]
-            trust = np.clip(1.0 - (line_angle_deg(u[f], a) + line_angle_deg(v[f], b)) / 90.0, 0.0, 1.0)[:, None]
-            np.add.at(pull_u, f, trust * (a - u[f]))
-            np.add.at(pull_v, f, trust * (b - v[f]))
-        u = u + weight * pull_u / count
-        v = v + weight * pull_v / count
+            a = a * np.where((a * uf).sum(axis=1) < 0, -1.0, 1.0)[:, None]
+            b = b * np.where((b * vf).sum(axis=1) < 0, -1.0, 1.0)[:, None]
+            trust = np.clip(1.0 - (line_angle_deg(uf, a) + line_angle_deg(vf, b)) / 90.0, 0.0, 1.0)[:, None]
+            steps_u.append(trust * (a - uf))
+            steps_v.append(trust * (b - vf))
+        u = u + weight * _sums(ff, np.concatenate(steps_u), len(u)) / count
+        v = v + weight * _sums(ff, np.concatenate(steps_v), len(v)) / count
     return u, v
+
+
+def _sums(index: np.ndarray, rows: np.ndarray, size: int) -> np.ndarray:
+    """(size, d) sums of ``rows`` by ``index``, added in row order (as ``np.add.at`` adds them, several times faster)."""
+    return np.stack([np.bincount(index, weights=rows[:, c], minlength=size) for c in range(rows.shape[1])], axis=1)
 
