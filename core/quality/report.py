@@ -60,7 +60,12 @@ def summary(values: np.ndarray) -> dict:
 
 
 def sample_surface(vertices: np.ndarray, triangles: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
-    """Area-weighted random points on triangles, plus every vertex (so corners are covered)."""
+    """``count`` area-weighted random points on triangles, plus the vertices they use (so corners are covered).
+
+    Of the vertices, at most ``count`` are taken (a seeded random subset beyond that), so the work
+    stays on a budget however fine the mesh: a quad mesh has more vertices than samples, and all of
+    them lie on the input already (the clean-up projects them there).
+    """
     rng = np.random.default_rng(seed)
     v0, v1, v2 = (vertices[triangles[:, i]] for i in range(3))
     area = 0.5 * np.linalg.norm(np.cross(v1 - v0, v2 - v0), axis=1)
@@ -72,13 +77,19 @@ def sample_surface(vertices: np.ndarray, triangles: np.ndarray, count: int, seed
     flip = r1 + r2 > 1
     r1[flip], r2[flip] = 1 - r1[flip], 1 - r2[flip]
     points = v0[tri] + r1[:, None] * (v1[tri] - v0[tri]) + r2[:, None] * (v2[tri] - v0[tri])
-    return np.concatenate([points, np.unique(vertices[np.unique(triangles)], axis=0)])
+    used = np.unique(triangles)
+    if len(used) > count:
+        used = rng.choice(used, size=count, replace=False)
+    return np.concatenate([points, np.unique(vertices[used], axis=0)])
 
 
 def hausdorff(
     tri_vertices: np.ndarray, tri_faces: np.ndarray, quad_vertices: np.ndarray, quads: np.ndarray, samples: int = DEFAULT_SAMPLES
 ) -> dict:
     """Sampled one- and two-sided Hausdorff distances, relative to the input's bbox diagonal.
+
+    Each side is ``samples`` area-weighted points plus up to ``samples`` of its vertices
+    (:func:`sample_surface`).
 
     ``quad_to_input`` is the largest distance of a point on the quads to the input
     surface; ``input_to_quad`` the other way round (with the quads split into two
