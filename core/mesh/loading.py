@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import MeshError
+from core.mesh.obj_plain import plain_triangles
 from core.mesh.sniff import sniff
 from core.mesh.trimesh import TriMesh, edge_face_counts, face_frames, unique_pairs
 
@@ -75,6 +76,9 @@ def _parse(data: bytes, file_type: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _parse_obj(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     """OBJ reader that keeps polygons (fan-triangulated) and reports bad indices precisely."""
+    plain = plain_triangles(data)
+    if plain is not None:
+        return plain
     vertices, polygons, _ = read_obj_polygons(data)
     return vertices, triangulate_polygons(polygons, len(vertices))
 
