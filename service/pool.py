@@ -90,6 +90,7 @@ def _child_main(fn: JobFunction, argument: Any, out_dir: str, conn, threads: int
 
 
 def _limit_threads(threads: int) -> None:
+    """Torch's and numba's threads in this job process (BLAS keeps the forkserver's count, see :func:`job_threads`)."""
     import sys
 
     if "torch" in sys.modules:
@@ -99,6 +100,20 @@ def _limit_threads(threads: int) -> None:
             sys.modules["numba"].set_num_threads(min(threads, sys.modules["numba"].config.NUMBA_NUM_THREADS))
         except (ValueError, AttributeError):
             pass
+
+
+def job_threads(base: int, running: int, cores: int, load: float) -> int:
+    """Threads for a job that starts while ``running`` jobs (itself included) hold slots.
+
+    A job alone on an otherwise idle machine (1-minute load average below ``cores - 0.5``) gets
+    every core for torch, whose network gives the same frames with one thread or more
+    (tests/test_infer.py checks it); otherwise ``base``. BLAS and numba stay at ``base``: the
+    quadrangulator's dense products round differently with more BLAS threads, and OpenBLAS
+    threads that wait for a busy core make a job several times slower.
+    """
+    if running == 1 and load < cores - 0.5:
+        return max(base, cores)
+    return base
 
 
 def describe_exit(exitcode: int | None) -> str:
@@ -156,9 +171,11 @@ class ProcessPool:
     Synchronous requests and jobs share the slots; a waiting synchronous request is served first.
     """
 
-    def __init__(self, size: int, threads_per_job: int = 1):
+    def __init__(self, size: int, threads_per_job: int = 1, adaptive_threads: bool = True):
         self.size = size
         self.threads = threads_per_job
+        #: a job alone on an idle machine gets every core for torch (:func:`job_threads`)
+        self.adaptive_threads = adaptive_threads
         self.slots = Slots(size)
         self._ctx = _get_context(threads_per_job)
         self._children: dict[int, Any] = {}
@@ -208,9 +225,14 @@ class ProcessPool:
                 proc.kill()
         return len(procs)
 
+    def _threads_now(self) -> int:
+        if not self.adaptive_threads:
+            return self.threads
+        return job_threads(self.threads, self.slots.busy, os.cpu_count() or 1, os.getloadavg()[0])
+
     def _run(self, fn, argument, out_dir, timeout, on_start, on_progress) -> Outcome:
         parent, child = self._ctx.Pipe(duplex=False)
-        proc = self._ctx.Process(target=_child_main, args=(fn, argument, str(out_dir), child, self.threads), daemon=True)
+        proc = self._ctx.Process(target=_child_main, args=(fn, argument, str(out_dir), child, self._threads_now()), daemon=True)
         proc.start()
         child.close()
         with self._children_lock:

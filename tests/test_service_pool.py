@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from core.mesh import MeshError
-from service.pool import ProcessPool
+from service.pool import ProcessPool, job_threads
 
 
 class Written:
@@ -90,3 +90,13 @@ def test_bounded_concurrency(tmp_path):
     with ThreadPoolExecutor(3) as ex:
         results = list(ex.map(lambda i: small.run(square, i, tmp_path / str(i), 30), range(3)))
     assert [r.summary["value"] for r in results] == [0, 1, 4]
+
+
+@pytest.mark.parametrize("running, load, threads", [
+    (1, 0.3, 2),   # alone on an idle machine: both cores
+    (1, 1.2, 2),   # its own previous job still in the load average
+    (1, 1.6, 1),   # something else keeps a core busy
+    (2, 0.3, 1),   # another job holds the other slot
+])
+def test_job_threads_use_both_cores_only_when_alone_and_idle(running, load, threads):
+    assert job_threads(1, running, 2, load) == threads
