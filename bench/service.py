@@ -1,6 +1,6 @@
 """The user's view of speed: a learned quad mesh over HTTP against Instant Meshes, end to end.
 
-    .venv/bin/python bench/service.py [--sizes 10000 40000 160000] [--repeats 5] [--large-repeats 3]
+    .venv/bin/python bench/service.py [--sizes 10000 40000 160000] [--repeats 5] [--large-repeats 3] [--memory-faces 200000]
 
 Starts a real ``quadfield serve --workers 2`` on 127.0.0.1 (random free port, its own temp
 QUADFIELD_DATA_DIR, the repository's checkpoint, synchronous limits raised to 200 000 faces and
@@ -10,7 +10,9 @@ MakeHuman body size it times, on the client's wall clock, the round trip of the 
 the median of the timed runs), runs the same request once as a job to read its stage timings
 (the round trip minus their sum is the HTTP, queue and export overhead), and times Instant Meshes
 (pynanoinstantmeshes, in this process, warm) on the same mesh for as many quads. It prints the
-rows as it goes, the growth of the learned request per n ln n, and a final markdown table. The
+rows as it goes, the growth of the learned request per n ln n, and a final markdown table. Last, a
+learned job on a body of ``--memory-faces`` triangles gives the peak memory of its worker process
+(VmHWM from /proc, read every 20 ms while it runs; the server shows worker PIDs for this). The
 server is stopped however the run ends.
 """
 from __future__ import annotations
@@ -47,6 +49,10 @@ SYNC_TIME_LIMIT_S = 300.0
 REQUEST_TIMEOUT_S = SYNC_TIME_LIMIT_S + 60.0
 START_TIMEOUT_S = 120.0
 POLL_PERIOD_S = 0.2
+MEMORY_POLL_S = 0.02
+DEFAULT_MEMORY_FACES = 200_000
+#: the issue's bound on one worker's peak memory at DEFAULT_MEMORY_FACES
+MEMORY_GOAL_MB = 1024
 #: the job's top-level stages (service/pipeline.py and core/pipeline.py); ``quadrangulate.*`` are inside ``quadrangulate``
 STAGES = ("load", "field", "quadrangulate", "quality")
 
@@ -94,7 +100,7 @@ class Row:
 def speed_server(root: Path) -> Server:
     """The repository's checkpoint (so method=learned works), synchronous limits raised for the 160k body; ready on /readyz."""
     env = {"QUADFIELD_CHECKPOINT": str(CHECKPOINT), "QUADFIELD_SYNC_MAX_FACES": str(SYNC_MAX_FACES),
-           "QUADFIELD_SYNC_TIME_LIMIT_S": str(SYNC_TIME_LIMIT_S)}
+           "QUADFIELD_SYNC_TIME_LIMIT_S": str(SYNC_TIME_LIMIT_S), "QUADFIELD_EXPOSE_WORKER": "true"}
     return Server(root, env, ready_path="/readyz", start_timeout_s=START_TIMEOUT_S)
 
 
@@ -135,6 +141,36 @@ def job_timings(client: httpx.Client, body: Body, method: str) -> dict[str, floa
         if doc["status"] == "failed":
             raise RuntimeError(f"job {job_id} ({method}, {body.n} faces) failed: {doc.get('error')}")
         time.sleep(POLL_PERIOD_S)
+    raise RuntimeError(f"job {job_id} ({method}, {body.n} faces) did not finish within {REQUEST_TIMEOUT_S:g} s")
+
+
+def peak_rss_mb(pid: int) -> float | None:
+    """VmHWM (the process's peak resident memory so far) in MB, None once the process has gone."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    kb = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmHWM:")), None)
+    return None if kb is None else kb / 1024
+
+
+def job_peak_memory(client: httpx.Client, body: Body, method: str) -> tuple[float, int]:
+    """Peak memory (MB) of the worker process that runs one job of ``body``, and the job's quads.
+
+    Read every MEMORY_POLL_S while the job runs, so the last reading is at most that long before the process ends.
+    """
+    job_id = post_quadmesh(client, "/v1/jobs", body, method).json()["id"]
+    peak, deadline = 0.0, time.monotonic() + REQUEST_TIMEOUT_S
+    while time.monotonic() < deadline:
+        doc = client.get(f"/v1/jobs/{job_id}").json()
+        pid = (doc.get("worker") or {}).get("pid")
+        if pid and doc["status"] == "running":
+            peak = max(peak, peak_rss_mb(pid) or 0.0)
+        if doc["status"] == "succeeded":
+            return peak, int(doc["quality"]["faces"])
+        if doc["status"] == "failed":
+            raise RuntimeError(f"job {job_id} ({method}, {body.n} faces) failed: {doc.get('error')}")
+        time.sleep(MEMORY_POLL_S)
     raise RuntimeError(f"job {job_id} ({method}, {body.n} faces) did not finish within {REQUEST_TIMEOUT_S:g} s")
 
 
@@ -258,6 +294,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_SIZES), help="body triangle counts (about)")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per size and method (median)")
     parser.add_argument("--large-repeats", type=int, default=3, help=f"timed runs for sizes above {LARGE_SIZE}")
+    parser.add_argument("--memory-faces", type=int, default=DEFAULT_MEMORY_FACES,
+                        help="body size (triangles, about) of the peak-memory job; 0 skips it")
     return parser.parse_args()
 
 
@@ -273,7 +311,15 @@ def main() -> int:
         with running(speed_server(Path(tmp))) as server, httpx.Client(base_url=server.url, timeout=REQUEST_TIMEOUT_S) as client:
             for body in bodies:
                 rows += measure_size(client, body, runs_for(body.n, args.repeats, args.large_repeats))
+            memory = None
+            if args.memory_faces:
+                big = make_body(args.memory_faces, Path(tmp))
+                memory = (big, *job_peak_memory(client, big, "learned"))
     print_growth(rows)
+    if memory is not None:
+        big, peak_mb, quads = memory
+        print(f"peak memory of the worker process, learned job on {big.n} triangles ({quads} quads): {peak_mb:.0f} MB "
+              f"(goal <= {MEMORY_GOAL_MB} MB) -> {'pass' if peak_mb <= MEMORY_GOAL_MB else 'FAIL'}")
     if any(b.n > LARGE_SIZE for b in bodies) and args.large_repeats != args.repeats:
         print(f"sizes above {LARGE_SIZE} triangles: median of {args.large_repeats} runs (not {args.repeats}), to keep the run short")
     print(f"\n{table(rows)}\n")
