@@ -47,7 +47,11 @@ class Factor:
         lu = spla.splu(A[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
         if not (np.array_equal(lu.perm_r, np.arange(n)) and np.array_equal(lu.perm_c, np.arange(n))):
             raise RuntimeError("sparse LDLᵀ: SuperLU pivoted off the diagonal; the matrix is not positive semidefinite")
+        # one copy at a time next to SuperLU's own factor, which goes before L's parts are copied out
+        # (at 200k faces L holds 7M entries: a worker's peak memory is made here)
+        self._Dinv = 1.0 / lu.U.diagonal()
         L = lu.L
+        del lu
         starts = L.indptr[:-1]
         if not np.array_equal(L.indices[starts], np.arange(n)):
             raise RuntimeError("sparse LDLᵀ: SuperLU's L does not start each column with its unit diagonal")
@@ -56,7 +60,6 @@ class Factor:
         self._Lp = L.indptr - np.arange(n + 1, dtype=L.indptr.dtype)
         self._Li = L.indices[strict]
         self._Lx = L.data[strict]
-        self._Dinv = 1.0 / lu.U.diagonal()
         self._perm = order
         self._parent = None
 
