@@ -51,8 +51,8 @@ START_TIMEOUT_S = 120.0
 POLL_PERIOD_S = 0.2
 MEMORY_POLL_S = 0.02
 DEFAULT_MEMORY_FACES = 200_000
-#: the issue's bound on one worker's peak memory at DEFAULT_MEMORY_FACES
-MEMORY_GOAL_MB = 1024
+#: the issue's bound on one worker's peak memory at DEFAULT_MEMORY_FACES, 1 GiB
+MEMORY_GOAL_MIB = 1024
 #: the job's top-level stages (service/pipeline.py and core/pipeline.py); ``quadrangulate.*`` are inside ``quadrangulate``
 STAGES = ("load", "field", "quadrangulate", "quality")
 
@@ -144,8 +144,8 @@ def job_timings(client: httpx.Client, body: Body, method: str) -> dict[str, floa
     raise RuntimeError(f"job {job_id} ({method}, {body.n} faces) did not finish within {REQUEST_TIMEOUT_S:g} s")
 
 
-def peak_rss_mb(pid: int) -> float | None:
-    """VmHWM (the process's peak resident memory so far) in MB, None once the process has gone."""
+def peak_rss_mib(pid: int) -> float | None:
+    """VmHWM (the process's peak resident memory so far) in MiB, None once the process has gone."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
@@ -155,7 +155,7 @@ def peak_rss_mb(pid: int) -> float | None:
 
 
 def job_peak_memory(client: httpx.Client, body: Body, method: str) -> tuple[float, int]:
-    """Peak memory (MB) of the worker process that runs one job of ``body``, and the job's quads.
+    """Peak memory (MiB) of the worker process that runs one job of ``body``, and the job's quads.
 
     Read every MEMORY_POLL_S while the job runs, so the last reading is at most that long before the process ends.
     """
@@ -165,7 +165,7 @@ def job_peak_memory(client: httpx.Client, body: Body, method: str) -> tuple[floa
         doc = client.get(f"/v1/jobs/{job_id}").json()
         pid = (doc.get("worker") or {}).get("pid")
         if pid and doc["status"] == "running":
-            peak = max(peak, peak_rss_mb(pid) or 0.0)
+            peak = max(peak, peak_rss_mib(pid) or 0.0)
         if doc["status"] == "succeeded":
             return peak, int(doc["quality"]["faces"])
         if doc["status"] == "failed":
@@ -317,9 +317,9 @@ def main() -> int:
                 memory = (big, *job_peak_memory(client, big, "learned"))
     print_growth(rows)
     if memory is not None:
-        big, peak_mb, quads = memory
-        print(f"peak memory of the worker process, learned job on {big.n} triangles ({quads} quads): {peak_mb:.0f} MB "
-              f"(goal <= {MEMORY_GOAL_MB} MB) -> {'pass' if peak_mb <= MEMORY_GOAL_MB else 'FAIL'}")
+        big, peak_mib, quads = memory
+        print(f"peak memory of the worker process, learned job on {big.n} triangles ({quads} quads): {peak_mib:.0f} MiB "
+              f"(goal <= {MEMORY_GOAL_MIB} MiB) -> {'pass' if peak_mib <= MEMORY_GOAL_MIB else 'FAIL'}")
     if any(b.n > LARGE_SIZE for b in bodies) and args.large_repeats != args.repeats:
         print(f"sizes above {LARGE_SIZE} triangles: median of {args.large_repeats} runs (not {args.repeats}), to keep the run short")
     print(f"\n{table(rows)}\n")
