@@ -17,7 +17,8 @@ from core.errors import MeshError
 from core.fields.frame_field import FrameField
 from core.mesh import TriMesh
 
-METHODS = ("learned", "curvature")
+#: "auto": learned, or curvature where the mesh looks unlike a body (core.learned.orientation's likeness)
+METHODS = ("auto", "learned", "curvature")
 
 #: progress(stage, fraction of the whole run at which the stage starts)
 Progress = Callable[[str, float], None]
@@ -29,10 +30,10 @@ STAGES = (("field", 0.1), ("quadrangulate", 0.35), ("quality", 0.9))
 class FieldRequest:
     """Which field to compute when none is given: the method and its options."""
 
-    method: str = "learned"
+    method: str = "auto"
     checkpoint: str | None = None
     edge_length: float | None = None
-    #: the mesh's up and facing directions for the learned method (None: y-up, facing +z)
+    #: the mesh's up and facing directions for the learned method (None: estimated)
     up: list[float] | None = None
     forward: list[float] | None = None
 
@@ -60,18 +61,34 @@ class PipelineOutput:
 
 
 def compute_field(mesh: TriMesh, request: FieldRequest) -> FrameField:
-    """Frame field of a loaded mesh by the named method, with its singular vertices."""
-    if request.method == "curvature":
-        from core.fields.curvature import curvature_field
-
-        return curvature_field(mesh, edge_length=request.edge_length)  # it finds its singularities anyway
-    if request.method != "learned":
+    """Frame field of a loaded mesh by the named method, with its singular vertices and its provenance."""
+    if request.method not in METHODS:
         raise MeshError("invalid_parameter", f"Unknown field method '{request.method}'; use one of {', '.join(METHODS)}.")
+    if request.method == "curvature":
+        return _curvature(mesh, request, {})  # it finds its singularities anyway
     from core.fields.singularities import field_singularities
     from core.learned.infer import learned_field
+    from core.learned.orientation import LIKENESS_THRESHOLD, resolve_axes
 
-    ff = learned_field(mesh, checkpoint=request.checkpoint, up=request.up, forward=request.forward)
+    axes = resolve_axes(mesh, request.up, request.forward)
+    if request.method == "auto" and axes.body_likeness < LIKENESS_THRESHOLD:
+        return _curvature(mesh, request, {
+            "axes": axes.to_json(),
+            "fallback": f"The mesh looks unlike the bodies the network was trained on (body likeness "
+                        f"{axes.body_likeness:.2f}, below {LIKENESS_THRESHOLD}), so the curvature field was used; "
+                        "ask for method=learned to use the network anyway.",
+        })
+    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes)
+    ff.provenance["requested"] = request.method
     ff.singularities = field_singularities(mesh, ff)
+    return ff
+
+
+def _curvature(mesh: TriMesh, request: FieldRequest, provenance: dict) -> FrameField:
+    from core.fields.curvature import curvature_field
+
+    ff = curvature_field(mesh, edge_length=request.edge_length)
+    ff.provenance = {"method": "curvature", "requested": request.method, **provenance}
     return ff
 
 

@@ -21,10 +21,10 @@ from core.quadrangulate.jacobian import MAX_SCALE
 from service.errors import ApiError
 from service.pipeline import JobInput
 
-Method = Literal["learned", "curvature"]
+Method = Literal["auto", "learned", "curvature"]
 OutputFormat = Literal["obj", "glb"]
-UP_DESCRIPTION = "the mesh's up direction for method=learned as 'X,Y,Z' (default y-up; a z-up scan: 0,0,1)"
-FORWARD_DESCRIPTION = "the direction the body faces, for method=learned, as 'X,Y,Z' (default +z)"
+UP_DESCRIPTION = "the mesh's up direction for the learned field as 'X,Y,Z' (a z-up scan: 0,0,1; default: estimated)"
+FORWARD_DESCRIPTION = "the direction the body faces, for the learned field, as 'X,Y,Z' (default: estimated)"
 
 
 class Upload:
@@ -178,7 +178,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
         raise
     field = field_text(upload.field, settings.max_upload_bytes) if upload.field is not None else None
     method = options.method or settings.default_method
-    if field is None and method == "learned" and not ctx.model.ready:
+    if field is None and method in ("auto", "learned") and not ctx.model.ready:
         raise ApiError(503, "model_unavailable", f"method=learned needs the network checkpoint, which is not loaded: {ctx.model.reason} "
                        "Use method=curvature, or upload a field.")
     target_faces = options.target_faces

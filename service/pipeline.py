@@ -33,7 +33,7 @@ class JobInput:
 
     mesh: bytes
     format: str
-    method: str = "learned"
+    method: str = "auto"
     target_faces: int | None = None
     scale: float | None = None
     #: an uploaded frame field's JSON text, parsed and checked against the mesh in the worker
@@ -45,7 +45,7 @@ class JobInput:
     #: keep the frame field's JSON as a result (the synchronous quad mesh endpoint has no use for it, and making
     #: it costs about half a second at 40k faces)
     keep_field: bool = True
-    #: the mesh's up and facing directions for the learned method (None: y-up, facing +z)
+    #: the mesh's up and facing directions for the learned field (None: estimated)
     up: list[float] | None = None
     forward: list[float] | None = None
     mesh_path: str | None = None  # the upload's file, written by the API (then ``mesh`` is empty)
@@ -164,12 +164,14 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     if inp.input_path:
         write_input_mesh(Path(inp.input_path), mesh.vertices, mesh.faces)
     uploaded = given_field(mesh, inp)
-    if uploaded is None and inp.method == "learned" and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
+    if uploaded is None and inp.method in ("auto", "learned") and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
         raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
     quad_request = QuadRequest(inp.scale, inp.target_faces, inp.time_limit) if inp.quadrangulate else None
     out = pipeline.run(mesh, FieldRequest(inp.method, inp.checkpoint, up=inp.up, forward=inp.forward), quad_request,
                        given_field=uploaded, progress=progress)
-    report = {"input": mesh.report, "field_source": "upload" if uploaded is not None else inp.method}
+    report = {"input": mesh.report, "field_source": "upload" if uploaded is not None else out.field.provenance["method"]}
+    if uploaded is None:
+        report["field"] = _jsonable(out.field.provenance)
     if out.quads is not None:
         report["quadrangulation"] = _jsonable(out.report)
     timings = {"load": load_seconds, **out.timings}

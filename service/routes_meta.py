@@ -20,7 +20,7 @@ async def healthz() -> Health:
 @router.get("/readyz", response_model=Readiness, summary="Whether the checkpoint is loaded",
             responses={503: {"model": Readiness, "description": "not ready for method=learned"}})
 async def readyz(ctx: ServiceContext = Depends(get_ctx)):
-    methods = ["curvature"] + (["learned"] if ctx.model.ready else [])
+    methods = ["curvature"] + (["auto", "learned"] if ctx.model.ready else [])
     body = Readiness(ready=ctx.model.ready, checkpoint_loaded=ctx.model.ready, methods=methods,
                      backend=ctx.jobs.backend, detail=ctx.model.reason)
     return JSONResponse(body.model_dump(), status_code=200 if ctx.model.ready else 503)

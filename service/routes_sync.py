@@ -76,7 +76,11 @@ def quadmesh(
         "X-Quadfield-Quads": str(quality.get("faces", len(quads))),
         "X-Quadfield-Irregular-Vertices": str((quality.get("irregular_vertices") or {}).get("total", "")),
         "X-Quadfield-Hausdorff": str((quality.get("hausdorff") or {}).get("two_sided", "")),
+        "X-Quadfield-Field-Method": str((summary.get("report") or {}).get("field_source", "")),
     }
+    fallback = ((summary.get("report") or {}).get("field") or {}).get("fallback")
+    if fallback:
+        headers["X-Quadfield-Fallback"] = fallback
     return Response(body, media_type=MEDIA_TYPES[output_format], headers=headers)
 
 

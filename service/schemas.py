@@ -120,9 +120,32 @@ class InputReport(BaseModel):
     faces: int
 
 
+class FieldAxes(BaseModel):
+    """The axes the learned field was computed in (core.learned.orientation.Axes)."""
+
+    up: list[float] = Field(description="the mesh's up direction used")
+    forward: list[float] = Field(description="the direction the body faces, used")
+    source: str = Field(description="given, estimated, 'given up, estimated forward' or 'given forward, estimated up'")
+    agreement: float | None = Field(None, description="share of the orientation estimator's votes that agree (when estimated)")
+    body_likeness: float = Field(description="share of the validation bodies that are at least as far from the training "
+                                 "bodies (about 0.5 for a typical body, 0 beyond all of them); method=auto uses "
+                                 "curvature below 0.02")
+    body_distance: float = Field(description="Chamfer distance to the nearest training body, in RMS radii of the mesh")
+
+
+class FieldProvenance(BaseModel):
+    """How the field was made."""
+
+    method: str = Field(description="the method that computed the field: learned or curvature")
+    requested: str = Field(description="the method the request asked for (auto when it named none)")
+    axes: FieldAxes | None = Field(None, description="for auto and learned: the axes used and the body likeness")
+    fallback: str | None = Field(None, description="why auto used the curvature field, when it did")
+
+
 class JobReport(BaseModel):
     input: InputReport
     field_source: str = Field(description="the method that computed the field, or upload")
+    field: FieldProvenance | None = Field(None, description="how the field was made (not for an uploaded field)")
     quadrangulation: dict[str, Any] | None = Field(None, description="the quadrangulator's diagnostics per stage (for "
                                                    "people and tuning; its keys are not part of the API's contract)")
 

@@ -20,7 +20,8 @@ class Settings(BaseSettings):
     workers: int = Field(2, ge=1, description="worker processes of the embedded pool (parallel jobs)")
     data_dir: Path = Field(REPO_ROOT / "data" / "service", description="SQLite job store and job results")
     checkpoint: Path = Field(REPO_ROOT / "models" / "default.pt", description="network checkpoint for method=learned")
-    default_method: str = Field("learned", pattern="^(learned|curvature)$")
+    default_method: str = Field("auto", pattern="^(auto|learned|curvature)$", description="the field method of a request "
+                                "that names none; auto: learned, or curvature for a mesh that does not look like a body")
 
     max_upload_bytes: int = Field(64 * 1024 * 1024, ge=1, description="largest request body (mesh plus optional field), "
                                   "enforced while it streams in, with or without Content-Length")

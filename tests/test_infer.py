@@ -81,9 +81,10 @@ def test_near_resolution_inputs_are_used_as_they_are(ckpt):
     mesh = validate(V, F)
     model, _ = load_checkpoint(ckpt)
     u, v = predict(model, mesh.vertices, mesh.faces)
-    raw = learned_field(mesh, ckpt, smoothing_passes=0)
+    axes = {"up": (0, 1, 0), "forward": (0, 0, 1)}  # the network's own: no turn
+    raw = learned_field(mesh, ckpt, smoothing_passes=0, **axes)
     assert np.allclose(raw.u, u) and np.allclose(raw.v, v)
-    ff = learned_field(mesh, ckpt)  # the same predictions, smoothed on the same faces
+    ff = learned_field(mesh, ckpt, **axes)  # the same predictions, smoothed on the same faces
     su, sv = smooth_frames(mesh.vertices, mesh.faces, u, v, SMOOTHING_PASSES, SMOOTHING_WEIGHT)
     assert np.allclose(ff.u, su) and np.allclose(ff.v, sv)
 
@@ -179,8 +180,8 @@ def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
     V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
     to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z
     assert np.allclose(to_z @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
-    upright = learned_field(validate(V, F))  # (its smoothing turns with the mesh too: it is continuous)
-    z_up = learned_field(validate(V @ to_z.T, F), up=(0, 0, 1))
+    upright = learned_field(validate(V, F), up=(0, 1, 0), forward=(0, 0, 1))  # (its smoothing turns with the mesh too)
+    z_up = learned_field(validate(V @ to_z.T, F), up=(0, 0, 1), forward=to_z @ [0.0, 0.0, 1.0])
     assert np.allclose(z_up.u, upright.u @ to_z.T, atol=1e-6) and np.allclose(z_up.v, upright.v @ to_z.T, atol=1e-6)
     # Blender's convention: z-up, facing -y
     blender = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # x -> x, y -> z, z -> -y

@@ -3,7 +3,8 @@ with as many pieces as the input, closed iff the input is.
 
 The rows are made in code from the MakeHuman body and simple shapes: upright and turned bodies, a body with
 separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a body with
-duplicated vertices, and a torus (genus 1, not a body).
+duplicated vertices, a torus (genus 1, not a body) and a genus-2 figure. With no method named (auto), a z-up
+body gets the learned field in its own axes, and a cube and a sphere (far from any body) the curvature field.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from core.mesh.remesh import isotropic_remesh
 from core.mesh.rotation import axis_rotation
 from core.pipeline import FieldRequest, QuadRequest, run
 from training.expert_body import body_triangles
+from training.nonbodies import double_torus
 
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("makehuman_body")]
 
@@ -67,6 +69,11 @@ def _torus():
     return torus(64, 32)
 
 
+def _z_up():
+    V, F = _body()
+    return V @ np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]).T, F  # Blender's axes: y -> z, z -> -y
+
+
 #: name -> (mesh, expected quads); counts measured at the current code with OMP_NUM_THREADS=1
 CASES = {
     "body20k": (_body, 56355),
@@ -77,6 +84,7 @@ CASES = {
     "coarse-body-1k": (_coarse, 33886),  # the field keeps the expert's sizes: far more quads than triangles
     "duplicated-vertices": (_duplicated_vertices, 56355),
     "torus": (_torus, 20848),
+    "genus-2": (double_torus, 21747),
 }
 
 
@@ -92,3 +100,24 @@ def test_the_learned_method_gives_the_expected_outcome(name):
     assert topology["closed"] == (not len(mesh.topology.boundary_edges))
     assert hausdorff["quad_to_input"] <= 0.01
     assert BOUNDS[0] * expected <= len(out.quads) <= BOUNDS[1] * expected, len(out.quads)
+
+
+#: name -> (mesh, the method auto uses, the up direction it finds for a body)
+AUTO_CASES = {
+    "z-up-body": (_z_up, "learned", (0.0, 0.0, 1.0)),
+    "cube": (lambda: cube(16, quads=False), "curvature", None),
+    "sphere": (lambda: sphere(4), "curvature", None),
+}
+
+
+@pytest.mark.parametrize("name", sorted(AUTO_CASES))
+def test_auto_picks_the_method_by_body_likeness(name):
+    build, method, up = AUTO_CASES[name]
+    mesh = validate(*build())
+    out = run(mesh, FieldRequest("auto"), QuadRequest(quality=False))
+    provenance = out.field.provenance
+    assert provenance["method"] == method and provenance["requested"] == "auto"
+    assert ("fallback" in provenance) == (method == "curvature")
+    if up is not None:
+        assert np.degrees(np.arccos(np.dot(provenance["axes"]["up"], up))) < 10.0
+    assert len(out.quads) > 1000 and out.report["checks"]["manifold_edges"]

@@ -29,18 +29,19 @@ def test_broken_checkpoint_is_reported_not_fatal(tmp_path):
 def test_shipped_checkpoint_serves_learned_fields(tmp_path):
     with TestClient(create_app(make_settings(tmp_path, checkpoint=SHIPPED))) as c:
         ready = c.get("/readyz")
-        assert ready.status_code == 200 and ready.json()["methods"] == ["curvature", "learned"]
+        assert ready.status_code == 200 and ready.json()["methods"] == ["curvature", "auto", "learned"]
         model = c.get("/v1/model").json()
         assert model["loaded"] and len(model["metadata"]["sha256"]) == 64
-        r = c.post("/v1/fields?method=learned", files={"file": ("m.obj", small_torus())})
+        r = c.post("/v1/fields?method=learned&up=0,1,0&forward=0,0,1", files={"file": ("m.obj", small_torus())})
         assert r.status_code == 200 and r.json()["num_faces"] == 256
-        # a z-up copy, told so, gets the y-up field turned with it; a bad 'up' is a 422
+        assert r.json()["provenance"]["axes"]["source"] == "given"
+        # a z-up copy facing -y, told so, gets the y-up field turned with it; a bad 'up' is a 422
         import numpy as np
         from meshes import torus
         from service_inputs import obj_bytes
 
         V, F = torus(16, 8, quads=False)
-        z_up = c.post("/v1/fields?method=learned&up=0,0,1", files={"file": ("m.obj", obj_bytes(V[:, [0, 2, 1]] * [1, -1, 1], F))})
+        z_up = c.post("/v1/fields?method=learned&up=0,0,1&forward=0,-1,0", files={"file": ("m.obj", obj_bytes(V[:, [0, 2, 1]] * [1, -1, 1], F))})
         assert z_up.status_code == 200
         from core.fields.frame_field import matched_errors
 
@@ -52,7 +53,16 @@ def test_shipped_checkpoint_serves_learned_fields(tmp_path):
         assert bad.status_code == 422 and "up must be three numbers" in bad.json()["detail"]
         parallel = c.post("/v1/fields?method=learned&up=0,0,1&forward=0,0,2", files={"file": ("m.obj", small_torus())})
         assert parallel.status_code == 422 and "parallel" in parallel.json()["detail"]
-        job = c.post("/v1/jobs", files={"file": ("m.obj", small_torus())}).json()  # default method: learned
+        from meshes import sphere
+
+        ball = obj_bytes(*sphere(2))
+        job = c.post("/v1/jobs", files={"file": ("m.obj", ball)}).json()  # default method: auto
         done = wait_for_job(c.get, job["id"])
         assert done["status"] == "succeeded", done["error"]
-        assert done["params"]["method"] == "learned"
+        assert done["params"]["method"] == "auto"
+        field = done["report"]["field"]  # a sphere is far from any body: auto takes the curvature field, and says why
+        assert done["report"]["field_source"] == field["method"] == "curvature" and field["requested"] == "auto"
+        assert "body likeness" in field["fallback"] and field["axes"]["body_likeness"] < 0.02
+        sync = c.post("/v1/quadmesh", files={"file": ("m.obj", ball)})
+        assert sync.status_code == 200 and sync.headers["X-Quadfield-Field-Method"] == "curvature"
+        assert "body likeness" in sync.headers["X-Quadfield-Fallback"]

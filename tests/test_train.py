@@ -207,3 +207,22 @@ def test_evaluate_with_tilt_turns_mesh_and_gt_together(dataset, tmp_path):
     turned, gu, _ = tilted(mesh, np.array([[0.0, 1.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]), 30.0, seed=3)
     assert np.degrees(np.arccos(gu[0, 1])) == pytest.approx(30.0)
     assert np.allclose(turned.vertices[1], gu[0])  # the mesh turned like the vectors
+
+
+@pytest.mark.slow
+def test_evaluate_with_random_rotations_reports_the_estimated_up_axis(dataset, tmp_path):
+    """Every mesh turned by random rotations, axes undeclared: one row per rotation with the up-axis
+    error against the rotation's own up, and the summary of those errors."""
+    from training.evaluate import evaluate, random_turn
+
+    run = tmp_path / "run"
+    train(TrainOptions(data=str(dataset), out=str(run), epochs=1, epoch_steps=1, lr=1e-3, faces_per_step=100, progress=False))
+    result = evaluate(run / "best.pt", dataset, "test", tmp_path / "r", baseline=False, random_rotations=3)
+    rows = result["per_sample"]
+    assert result["samples"] == 1 and len(rows) == 3  # one sample, three turns of it
+    assert [r["rotation"] for r in rows] == [np.round(random_turn(0, k), 6).tolist() for k in range(3)]
+    errors = [r["up_error_deg"] for r in rows]
+    assert result["orientation"]["estimates"] == 3
+    assert result["orientation"]["up_mean_deg"] == pytest.approx(np.mean(errors))
+    assert result["orientation"]["up_within_10_deg"] == pytest.approx(np.mean(np.asarray(errors) <= 10.0))
+    assert "up-axis error" in result["markdown"]

@@ -88,13 +88,41 @@ def mean_json(rows: list) -> dict | list | float | None:
     return float(np.mean(values)) if values else None
 
 
+def random_turn(sample: int, draw: int) -> np.ndarray:
+    """(3,3): a uniformly random rotation, fixed by the sample's index and the draw."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(random_state=np.random.default_rng([sample, draw])).as_matrix()
+
+
+def _variants(path: Path, k: int, tilt_deg: float, yaw_deg: float, random_rotations: int):
+    """The sample ``k`` as it is evaluated: (mesh, GT u, GT v, expert quads or None, the axes to
+    declare, the random rotation or None), once, or once per random rotation."""
+    mesh, gu, gv, expert = _load(path)
+    if random_rotations:
+        for draw in range(random_rotations):
+            R = random_turn(k, draw)
+            yield TriMesh(mesh.vertices @ R.T, mesh.faces), gu @ R.T, gv @ R.T, None, {}, R
+        return
+    if tilt_deg or yaw_deg:
+        mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k, yaw=yaw_deg)
+        if expert is not None:
+            expert = expert[0] @ tilt_rotation(tilt_deg, seed=k, yaw=yaw_deg).T, expert[1]
+    yield mesh, gu, gv, expert, {"up": (0.0, 1.0, 0.0), "forward": (0.0, 0.0, 1.0)}, None
+
+
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
-             yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True) -> dict:
-    """Table-1 metrics; with ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from
-    upright / from facing +z (robustness to orientation); ``smoothing=False`` scores the network's
-    raw per-face predictions (the learned field without its smoothing passes). With ``layout``,
-    samples that store Q also get layout scores per method (per sample, and their means)."""
+             yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True, random_rotations: int = 0) -> dict:
+    """Table-1 metrics of the learned field in the bodies' declared axes (y-up, facing +z).
+
+    With ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from upright / from facing
+    +z and the axes are still declared y-up, +z (the network's robustness to wrong axes). With
+    ``random_rotations`` = n, every mesh is instead turned by n uniformly random rotations and its
+    axes are not declared, so the orientation estimator finds them; the up-axis errors are
+    reported beside the field's. ``smoothing=False`` scores the network's raw per-face predictions
+    (the learned field without its smoothing passes). With ``layout``, samples that store Q also
+    get layout scores per method (per sample, and their means); not with random rotations."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
     _, meta = load_checkpoint(checkpoint)
@@ -109,28 +137,29 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     layouts: dict[str, list[dict]] = {m: [] for m in methods}
     seconds = {m: 0.0 for m in methods}
     per_sample = []
+    up_errors: list[float] = []
     for k, path in enumerate(files):
-        mesh, gu, gv, expert = _load(path)
-        if tilt_deg or yaw_deg:
-            mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k, yaw=yaw_deg)
-            if expert is not None:
-                expert = expert[0] @ tilt_rotation(tilt_deg, seed=k, yaw=yaw_deg).T, expert[1]
-        row = {"sample": path.name, "faces": mesh.num_faces}
-        for method in methods:
-            t = time.perf_counter()
-            ff = learned_field(mesh, checkpoint, smoothing_passes=passes) if method == "learned" else curvature_field(mesh)
-            seconds[method] += time.perf_counter() - t
-            err = matched_errors(ff.u, ff.v, gu, gv)
-            for k in pooled[method]:
-                pooled[method][k].append(err[k])
-            row[method] = summarize_errors(err)
-            if layout and expert is not None:
-                row[method]["layout"] = score_layout(mesh, ff, expert)
-                layouts[method].append(row[method]["layout"])
-        per_sample.append(row)
+        for mesh, gu, gv, expert, axes, R in _variants(path, k, tilt_deg, yaw_deg, random_rotations):
+            row = {"sample": path.name, "faces": mesh.num_faces}
+            for method in methods:
+                t = time.perf_counter()
+                ff = learned_field(mesh, checkpoint, smoothing_passes=passes, **axes) if method == "learned" else curvature_field(mesh)
+                seconds[method] += time.perf_counter() - t
+                if method == "learned" and R is not None:
+                    up = np.asarray(ff.provenance["axes"]["up"])
+                    up_errors.append(float(np.degrees(np.arccos(np.clip(up @ R[:, 1] / np.linalg.norm(up), -1.0, 1.0)))))
+                    row["rotation"], row["up_error_deg"] = np.round(R, 6).tolist(), up_errors[-1]
+                err = matched_errors(ff.u, ff.v, gu, gv)
+                for name in pooled[method]:
+                    pooled[method][name].append(err[name])
+                row[method] = summarize_errors(err)
+                if layout and expert is not None:
+                    row[method]["layout"] = score_layout(mesh, ff, expert)
+                    layouts[method].append(row[method]["layout"])
+            per_sample.append(row)
     summary = {m: summarize_errors({k: np.concatenate(v) for k, v in pooled[m].items()}) for m in methods}
     for m in methods:
-        summary[m]["seconds_per_mesh"] = seconds[m] / len(files)
+        summary[m]["seconds_per_mesh"] = seconds[m] / len(per_sample)
         scored = [s for s in layouts[m] if "error" not in s]
         if layouts[m]:
             summary[m]["layout"] = {"samples": len(scored), "failed": len(layouts[m]) - len(scored),
@@ -143,6 +172,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "split": split,
         "tilt_deg": tilt_deg,
         "yaw_deg": yaw_deg,
+        "random_rotations": random_rotations,
         "smoothing": smoothing,
         "samples": len(files),
         "faces": int(sum(r["faces"] for r in per_sample)),
@@ -150,9 +180,14 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "summary": summary,
         "per_sample": per_sample,
     }
+    if up_errors:
+        errs = np.asarray(up_errors)
+        result["orientation"] = {"estimates": len(errs), "up_mean_deg": float(errs.mean()), "up_median_deg": float(np.median(errs)),
+                                 "up_p98_deg": float(np.percentile(errs, 98)), "up_max_deg": float(errs.max()),
+                                 "up_within_10_deg": float((errs <= 10.0).mean())}
     if baseline:
         result["share_below_4_35_vs_baseline"] = summary["learned"]["pct_below_4_35"] / max(summary["curvature"]["pct_below_4_35"], 1e-9)
-    result["markdown"] = markdown_table(summary, len(files), result["faces"], split)
+    result["markdown"] = markdown_table(summary, len(per_sample), result["faces"], split, result.get("orientation"))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(result, indent=2))
@@ -166,7 +201,7 @@ def _subject(path: Path) -> str:
         return str(z["subject"]) if "subject" in z.files else ""
 
 
-def markdown_table(summary: dict, samples: int, faces: int, split: str) -> str:
+def markdown_table(summary: dict, samples: int, faces: int, split: str, orientation: dict | None = None) -> str:
     lines = [
         f"Split `{split}`: {samples} meshes, {faces} faces (errors pooled over faces).",
         "",
@@ -198,6 +233,16 @@ def markdown_table(summary: dict, samples: int, faces: int, split: str) -> str:
                 f"{' | '.join(rp)} | {dens['median_abs_log2']:.2f} / {dens['p90_abs_log2']:.2f} | {a['quad_ratio']:.2f} | "
                 f"{a['hausdorff_rel']:.4f} |"
             )
+    if orientation:
+        lines += [
+            "",
+            f"Axes not declared: each mesh turned by uniformly random rotations, {orientation['estimates']} estimates of its up axis:",
+            "",
+            "| up-axis error mean | median | p98 | max | within 10° |",
+            "|---|---|---|---|---|",
+            f"| {orientation['up_mean_deg']:.2f}° | {orientation['up_median_deg']:.2f}° | {orientation['up_p98_deg']:.2f}° | "
+            f"{orientation['up_max_deg']:.2f}° | {100 * orientation['up_within_10_deg']:.1f} % |",
+        ]
     return "\n".join(lines)
 
 

@@ -528,7 +528,8 @@ class MakeHuman:
         """(posed body vertices, body quads, rest body vertices) for shape and pose dicts.
 
         ``pose`` is {"source": "bvh", "file": rel path, "frame": k} or
-        {"source": "units", "blend": {unit: weight}} or {"source": "rest"}.
+        {"source": "units", "blend": {unit: weight}} or {"source": "bones", "turns": {bone: rotation
+        vector (3,), world axes, radians}} or {"source": "rest"}.
         """
         V = self.shaped_vertices(shape)
         skel = self.skeleton(V)
@@ -536,6 +537,10 @@ class MakeHuman:
             G = self.bvh_global_rotations(skel, pose["file"], int(pose["frame"]))
         elif pose["source"] == "units":
             G = skel.global_rotations(self.units_local_world(skel, pose["blend"]))
+        elif pose["source"] == "bones":
+            idx = skel.index()
+            G = skel.global_rotations({idx[b]: axis_angle_matrix(np.asarray(r, float), float(np.linalg.norm(r)))
+                                       for b, r in pose["turns"].items() if np.linalg.norm(r) > 0})
         elif pose["source"] == "rest":
             G = np.broadcast_to(np.eye(3), (len(skel.names), 3, 3)).copy()
         else:

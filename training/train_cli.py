@@ -53,7 +53,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="turn every mesh this far from upright first (about a random horizontal axis): robustness to tilt")
     p.add_argument("--yaw", type=float, default=0.0, metavar="DEG",
                    help="turn every mesh this far about y first (its heading, away from facing +z)")
+    p.add_argument("--random-rotation", type=int, default=0, metavar="N",
+                   help="turn every mesh by N uniformly random rotations and leave its axes undeclared (the orientation estimator finds them)")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("train-orientation", help="train the orientation estimator (up and facing directions, body likeness)")
+    p.add_argument("--makehuman", default="../shared/makehuman", help="MakeHuman assets folder")
+    p.add_argument("--out", default="models/orientation.pt", help="checkpoint to write")
+    p.add_argument("--cache", default="data/orientation", help="folder for the bodies' surface samples (built once)")
+    p.add_argument("--bodies", type=int, default=1200, help="training bodies in standard poses")
+    p.add_argument("--wide-bodies", type=int, default=1200, help="training bodies in the wider --wide-poses blends")
+    p.add_argument("--val-bodies", type=int, default=160, help="validation bodies (metrics and the likeness reference)")
+    p.add_argument("--coarse-steps", type=int, default=3000)
+    p.add_argument("--fine-steps", type=int, default=2000)
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--processes", type=int, default=2, help="processes that build the bodies")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--networks-from", default=None, metavar="CKPT",
+                   help="keep this orientation checkpoint's networks; only rebuild the likeness bank and its calibration")
+    p.set_defaults(func=_cmd_train_orientation)
 
 
 def _cmd_train(args) -> int:
@@ -73,11 +91,21 @@ def _cmd_train(args) -> int:
     return 0
 
 
+def _cmd_train_orientation(args) -> int:
+    from training.orientation import OrientationTrainOptions, train_orientation
+
+    train_orientation(OrientationTrainOptions(
+        makehuman=args.makehuman, out=args.out, cache=args.cache, bodies=args.bodies, wide_bodies=args.wide_bodies,
+        val_bodies=args.val_bodies, coarse_steps=args.coarse_steps, fine_steps=args.fine_steps, threads=args.threads,
+        processes=args.processes, seed=args.seed, networks_from=args.networks_from))
+    return 0
+
+
 def _cmd_evaluate(args) -> int:
     from training.evaluate import evaluate
 
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
                       baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw,
-                      smoothing=not args.raw_network)
+                      smoothing=not args.raw_network, random_rotations=args.random_rotation)
     print(result["markdown"])
     return 0

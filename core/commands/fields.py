@@ -16,12 +16,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("field", help="infer a frame field for a mesh")
     p.add_argument("input", help="triangle mesh (OBJ, PLY, STL, OFF, GLB)")
     p.add_argument("-o", "--output", required=True, help="output field JSON")
-    p.add_argument("--method", choices=["curvature", "learned"], default="learned")
+    p.add_argument("--method", choices=["auto", "learned", "curvature"], default="auto",
+                   help="auto (default): learned, or curvature for a mesh that does not look like a body")
     p.add_argument("--checkpoint", default=None, help="network checkpoint (default models/default.pt)")
     p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the mesh's up direction for --method learned (default y; a z-up scan: 0 0 1)")
+                   help="the mesh's up direction for the learned field (default: estimated; a z-up scan: 0 0 1)")
     p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the direction the body faces, for --method learned (default z)")
+                   help="the direction the body faces, for the learned field (default: estimated)")
     p.add_argument("--edge-length", type=float, default=None, help="target edge length for the curvature method")
     p.set_defaults(func=_cmd_field)
 
@@ -51,7 +52,11 @@ def _cmd_field(args) -> int:
 
     mesh = load(args.input)
     request = FieldRequest(args.method, args.checkpoint, args.edge_length, up=args.up, forward=args.forward)
-    save_json(compute_field(mesh, request), args.output)
+    from core.commands.quad import print_provenance
+
+    field = compute_field(mesh, request)
+    print_provenance(field.provenance)
+    save_json(field, args.output)
     return 0
 
 

@@ -1,4 +1,4 @@
-"""`quadfield quad IN -o OUT.obj [--field F.json | --method curvature|learned] [--target-faces N | --scale S]`
+"""`quadfield quad IN -o OUT.obj [--field F.json | --method auto|learned|curvature] [--target-faces N | --scale S]`
 and `quadfield score QUADS.obj --expert EXPERT.obj` (layout score, JSON)."""
 from __future__ import annotations
 
@@ -12,12 +12,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, help="output quad mesh (.obj)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--field", default=None, help="frame field JSON for this mesh (quadfield.frame_field/1)")
-    src.add_argument("--method", choices=["curvature", "learned"], default=None, help="compute the field (default: learned)")
+    src.add_argument("--method", choices=["auto", "learned", "curvature"], default=None,
+                     help="compute the field (default auto: learned, or curvature for a mesh that does not look like a body)")
     p.add_argument("--checkpoint", default=None, help="network checkpoint for --method learned")
     p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the mesh's up direction for --method learned (default y; a z-up scan: 0 0 1)")
+                   help="the mesh's up direction for the learned field (default: estimated; a z-up scan: 0 0 1)")
     p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the direction the body faces, for --method learned (default z)")
+                   help="the direction the body faces, for the learned field (default: estimated)")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--target-faces", type=int, default=None, help="about this many quads")
     size.add_argument("--scale", type=float, default=None, help="multiply the field's edge lengths by S")
@@ -42,12 +43,13 @@ def _cmd_quad(args) -> int:
         raise MeshError("invalid_parameter", "The output must be an .obj file (OBJ keeps quads).")
     mesh = load(args.input)
     given = load_json(args.field, mesh.frames) if args.field else None
-    out = run(mesh, FieldRequest(args.method or "learned", args.checkpoint, up=args.up, forward=args.forward),
+    out = run(mesh, FieldRequest(args.method or "auto", args.checkpoint, up=args.up, forward=args.forward),
               QuadRequest(args.scale, args.target_faces, args.time_limit, quality=False), given_field=given)
     write_obj(args.output, out.vertices, out.quads)
     if args.report:
         with open(args.report, "w") as fh:
             json.dump(out.report, fh, indent=1)
+    print_provenance(out.field.provenance)
     checks, sizes = out.report["checks"], out.report["sizes"]
     print(f"sizes from {sizes['from']} (scale {sizes['scale']:.3g}): {sizes['expected_quads']:.0f} quads expected")
     print(
@@ -56,6 +58,21 @@ def _cmd_quad(args) -> int:
         f"closed={checks['closed']} manifold={checks['manifold_edges']} -> {args.output}"
     )
     return 0
+
+
+def print_provenance(provenance: dict) -> None:
+    """The method used, the axes of a learned field, and a warning where auto fell back to curvature."""
+    import sys
+
+    if provenance.get("fallback"):
+        print(f"warning: {provenance['fallback']}", file=sys.stderr)
+    axes = provenance.get("axes")
+    if provenance.get("method") == "learned" and axes:
+        fmt = lambda d: " ".join(f"{x:.3g}" for x in d)  # noqa: E731
+        print(f"field learned; axes {axes['source']}: up {fmt(axes['up'])}, forward {fmt(axes['forward'])} "
+              f"(body likeness {axes['body_likeness']:.2f})")
+    elif provenance.get("method"):
+        print(f"field {provenance['method']}")
 
 
 def _read_quads(path: str, group: str | None = None):

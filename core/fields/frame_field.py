@@ -32,6 +32,8 @@ class FrameField:
     local_u: np.ndarray
     local_v: np.ndarray
     singularities: list[dict] = field(default_factory=list)
+    #: how the field was made (method, axes, fallback), for its JSON and the reports; empty for an uploaded field
+    provenance: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.local_u = np.asarray(self.local_u, dtype=np.float64).reshape(-1, 2)
@@ -59,7 +61,7 @@ class FrameField:
         return cls(frames, frames.to_local(np.asarray(u, float)), frames.to_local(np.asarray(v, float)), list(singularities or []))
 
     def scaled(self, factor: float) -> FrameField:
-        return FrameField(self.frames, self.local_u * factor, self.local_v * factor, list(self.singularities))
+        return FrameField(self.frames, self.local_u * factor, self.local_v * factor, list(self.singularities), dict(self.provenance))
 
     def to_json(self) -> dict:
         obj = {
@@ -72,6 +74,8 @@ class FrameField:
         }
         if self.singularities:
             obj["singularities"] = self.singularities
+        if self.provenance:
+            obj["provenance"] = self.provenance
         return obj
 
     @classmethod

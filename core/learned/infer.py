@@ -20,8 +20,8 @@ from core.fields.frame_field import FrameField
 from core.fields.smoothing import smooth_frames
 from core.learned.config import NetworkConfig
 from core.learned.network import FrameFieldNet, prepare
+from core.learned.orientation import Axes, resolve_axes
 from core.mesh import MeshError, TriMesh, face_frames
-from core.mesh.rotation import canonical_rotation
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "default.pt"
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
@@ -123,18 +123,27 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
 
 
 def learned_field(
-    mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES
+    mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES,
+    axes: Axes | None = None,
 ) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
 
-    The network was trained on y-up bodies facing +z; ``up`` and ``forward`` name the mesh's own
-    directions when they differ (a z-up scan: ``up=(0, 0, 1)``; a body facing +x:
-    ``forward=(1, 0, 0)``), and the mesh is turned to the network's axes for inference.
-    ``smoothing_passes=0`` gives the network's raw per-face predictions.
+    The network was trained on y-up bodies facing +z. ``up`` and ``forward`` name the mesh's own
+    directions (a z-up scan: ``up=(0, 0, 1)``; a body facing +x: ``forward=(1, 0, 0)``); what is
+    not given is estimated (:func:`core.learned.orientation.resolve_axes`), unless ``axes`` are
+    passed already resolved. The mesh is turned to the network's axes for inference and the field
+    turned back; its ``provenance`` records the axes. ``smoothing_passes=0`` gives the network's
+    raw per-face predictions.
     """
     model, _ = load_checkpoint(checkpoint)
+    axes = axes if axes is not None else resolve_axes(mesh, up, forward)
+    field = _learned_field(model, mesh, axes.rotation, smoothing_passes)
+    field.provenance = {"method": "learned", "axes": axes.to_json()}
+    return field
+
+
+def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int) -> FrameField:
     V, F = resample_for_network(mesh, model.config.target_faces)
-    R = canonical_rotation(up, forward)
     u, v = predict(model, V @ R.T, F)
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)

@@ -1,0 +1,85 @@
+"""Body likeness of the test split's bodies against meshes that are not bodies.
+
+    .venv/bin/python bench/body_likeness.py --data data/mh8k-test --split test [--rotations 3] \\
+        [--extra out/nonbody/spot.obj ...]
+
+Every mesh is turned by ``--rotations`` uniformly random rotations (training.evaluate.random_turn)
+and its orientation estimated with no axes declared (core.learned.orientation.estimate_orientation).
+The non-bodies are those of training.nonbodies (torus, cube, sphere, chair of boxes, quadruped of
+ellipsoids, a genus-2 figure) plus any ``--extra`` mesh files. Prints the body distance and the
+likeness per group (min / median / max), whether the distances of bodies and non-bodies overlap,
+and how many of each fall below the threshold of method=auto
+(core.learned.orientation.LIKENESS_THRESHOLD).
+"""
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float]]:
+    """(body distance, body likeness) of ``mesh`` under each random rotation."""
+    from core.learned.orientation import estimate_orientation
+    from core.mesh import TriMesh
+    from training.evaluate import random_turn
+
+    out = []
+    for draw in range(rotations):
+        R = random_turn(index, draw)
+        est = estimate_orientation(TriMesh(mesh.vertices @ R.T, mesh.faces))
+        out.append((est.body_distance, est.body_likeness))
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default="data/mh8k-test")
+    parser.add_argument("--split", default="test")
+    parser.add_argument("--rotations", type=int, default=3)
+    parser.add_argument("--extra", nargs="*", default=[], help="more non-body mesh files (OBJ, PLY, STL, OFF, GLB)")
+    args = parser.parse_args()
+    import torch
+
+    from core.learned.orientation import LIKENESS_THRESHOLD
+    from core.mesh import TriMesh, load, validate
+    from training.nonbodies import NON_BODIES
+    from training.samples import split_files
+
+    torch.set_num_threads(1)
+    print(f"Command: `.venv/bin/python {' '.join(shlex.quote(a) for a in sys.argv)}`")
+    bodies = []
+    for k, path in enumerate(split_files(args.data, args.split)):
+        with np.load(path) as z:
+            mesh = TriMesh(np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64))
+        bodies += likenesses(mesh, args.rotations, k)
+    others: dict[str, list[float]] = {}
+    for k, (name, make) in enumerate(sorted(NON_BODIES.items())):
+        others[name] = likenesses(validate(*make()), args.rotations, 1000 + k)
+    for k, path in enumerate(args.extra):
+        fmt = Path(path).suffix.lstrip(".").lower()
+        others[Path(path).stem] = likenesses(load(Path(path).read_bytes(), fmt), args.rotations, 2000 + k)
+    print()
+    print("| meshes | estimates | body distance min | median | max | likeness min | median | max |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name, values in {f"{args.split} split bodies": bodies, **others}.items():
+        d, like = np.asarray(values).T
+        print(f"| {name} | {len(d)} | {d.min():.3f} | {np.median(d):.3f} | {d.max():.3f} | "
+              f"{like.min():.3f} | {np.median(like):.3f} | {like.max():.3f} |")
+    body_d = np.asarray(bodies)[:, 0]
+    other_d = np.concatenate([np.asarray(v)[:, 0] for v in others.values()])
+    like_b = np.asarray(bodies)[:, 1]
+    like_o = np.concatenate([np.asarray(v)[:, 1] for v in others.values()])
+    print()
+    print(f"farthest body {body_d.max():.3f}, nearest non-body {other_d.min():.3f}: "
+          f"{'apart, no overlap' if body_d.max() < other_d.min() else 'OVERLAP'}; below the threshold "
+          f"{LIKENESS_THRESHOLD} of method=auto: {int((like_b < LIKENESS_THRESHOLD).sum())} of {len(like_b)} body estimates, "
+          f"{int((like_o < LIKENESS_THRESHOLD).sum())} of {len(like_o)} non-body estimates")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

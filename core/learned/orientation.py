@@ -1,0 +1,274 @@
+"""Which way a mesh's body is up and facing, and how much it looks like the bodies the networks know.
+
+The frame-field network was trained on y-up bodies facing +z. When a request does not declare
+its axes, :func:`estimate_orientation` finds them with the orientation networks
+(:mod:`core.learned.orientation_network`), in three steps on fixed surface samples of the mesh:
+
+1. Coarse: the samples are turned into their principal axes (:func:`principal_frame`), whose
+   signs are ambiguous, so each of the four sign choices of a proper rotation is tried: the
+   coarse network (trained on bodies in their principal axes, with random signs) predicts the
+   turn from there to the network's axes, and the four predictions vote: the largest group
+   within :data:`AGREE_DEG` of each other is averaged (chordal mean). ``agreement`` is that
+   group's share. Since the principal axes turn with the mesh, so does the estimate.
+2. Fine: the fine network (trained on rotations up to 30°) corrects the estimate,
+   :data:`FINE_STEPS` times.
+3. Likeness: :data:`LIKENESS_POINTS` samples in the estimated axes are compared to a bank of
+   training bodies in their own axes; ``body_distance`` is the symmetric Chamfer distance (mean
+   nearest-sample distance both ways, in RMS radii of the body) to the nearest of them, and
+   ``body_likeness`` is the share of the validation bodies (turned at random, their axes
+   estimated the same way) that are at least as far from the bank: about 0.5 for a typical
+   body, 0 for a mesh farther than every validation body.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from core.errors import MeshError
+from core.learned.orientation_network import OrientationConfig, OrientationNet
+from core.mesh import TriMesh
+
+DEFAULT_ORIENTATION_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "orientation.pt"
+ORIENTATION_FORMAT = "quadfield.orientation/1"
+#: the seed of the surface samples, and how many the likeness compares (the networks take the first ones)
+SAMPLE_SEED = 0
+LIKENESS_POINTS = 2048
+#: bank bodies compared in full after a first pass on every fourth of their samples
+BANK_SHORTLIST = 10
+#: the proper sign changes of a principal frame's axes
+SIGN_FLIPS = np.array([np.diag(d) for d in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))], dtype=np.float64)
+AGREE_DEG = 20.0
+FINE_STEPS = 2
+#: below this body likeness (farther from the training bodies than 98 % of the validation bodies),
+#: method=auto uses the curvature field instead of the network
+LIKENESS_THRESHOLD = 0.02
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """The estimated turn of a mesh to the network's axes, and how sure and how body-like it is."""
+
+    #: (3, 3): rows are the mesh's right, up and forward directions; ``rotation @ p`` is in the network's axes
+    rotation: np.ndarray
+    #: share of the coarse votes that agree with the estimate
+    agreement: float
+    #: symmetric Chamfer distance to the nearest training body, in RMS radii
+    body_distance: float
+    body_likeness: float
+
+    @property
+    def up(self) -> np.ndarray:
+        return self.rotation[1]
+
+    @property
+    def forward(self) -> np.ndarray:
+        return self.rotation[2]
+
+
+@dataclass(frozen=True)
+class OrientationModel:
+    """The loaded coarse and fine networks, the bank of training bodies and the validation bodies' distances."""
+
+    config: OrientationConfig
+    coarse: OrientationNet
+    fine: OrientationNet
+    #: (M, LIKENESS_POINTS, 3) training bodies' samples in their own axes (centred, scaled)
+    bank: np.ndarray
+    #: the validation bodies' body distances, sorted
+    val_distances: np.ndarray
+    meta: dict
+
+    def likeness(self, distance: float) -> float:
+        """Share of the validation bodies at least as far from the bank as ``distance``."""
+        return float(1.0 - np.searchsorted(self.val_distances, distance, side="left") / len(self.val_distances))
+
+
+def load_orientation_model(path: str | Path | None = None) -> OrientationModel:
+    path = Path(path) if path else DEFAULT_ORIENTATION_CHECKPOINT
+    if not path.is_file():
+        raise MeshError("checkpoint_not_found", f"Orientation checkpoint '{path}' does not exist.")
+    stat = path.stat()
+    return _load(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=2)
+def _load(path: str, _mtime: int, _size: int) -> OrientationModel:
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(ckpt, dict) or ckpt.get("format") != ORIENTATION_FORMAT:
+            raise ValueError(f"not a {ORIENTATION_FORMAT} checkpoint")
+        config = OrientationConfig.from_dict(ckpt["config"])
+        nets = []
+        for key in ("coarse", "fine"):
+            net = OrientationNet(config)
+            net.load_state_dict(ckpt[key])
+            nets.append(net.eval())
+        bank = ckpt["bank"].float().numpy()
+        val_distances = np.sort(ckpt["val_distances"].double().numpy())
+    except Exception as exc:  # torch.load's pickle/zip errors, missing keys, shape mismatches
+        raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable orientation checkpoint: "
+                        f"{str(exc).splitlines()[0][:200]}") from None
+    meta = {k: v for k, v in ckpt.items() if k not in ("coarse", "fine", "bank", "val_distances")}
+    return OrientationModel(config, nets[0], nets[1], bank, val_distances, meta)
+
+
+def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = SAMPLE_SEED) -> np.ndarray:
+    """(count, 6) area-uniform surface samples with their faces' unit normals, centred on the
+    surface's centroid and scaled to unit RMS radius, so that neither the tessellation nor the
+    mesh's units or position matter.
+
+    Inputs: vertices (n, 3), faces (m, 3). The draw is fixed by ``seed``.
+    """
+    V = np.asarray(vertices, np.float64)
+    T = V[np.asarray(faces, np.int64)]
+    cross = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    double_area = np.linalg.norm(cross, axis=1)
+    if not np.isfinite(double_area).all() or double_area.sum() <= 0:
+        raise MeshError("degenerate", "The mesh has no surface area to estimate its orientation from.")
+    rng = np.random.default_rng(seed)
+    face = rng.choice(len(T), size=count, p=double_area / double_area.sum())
+    r1, r2 = np.sqrt(rng.uniform(size=count)), rng.uniform(size=count)
+    t = T[face]
+    p = (1 - r1)[:, None] * t[:, 0] + (r1 * (1 - r2))[:, None] * t[:, 1] + (r1 * r2)[:, None] * t[:, 2]
+    centroid = (double_area[:, None] * T.mean(axis=1)).sum(axis=0) / double_area.sum()
+    p = p - centroid
+    p /= max(np.sqrt((p**2).sum(axis=1).mean()), 1e-300)
+    n = cross[face] / np.maximum(double_area[face], 1e-300)[:, None]
+    return np.concatenate([p, n], axis=1)
+
+
+def turn(samples: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """(..., P, 6) samples with points and normals turned by (..., 3, 3) rotations."""
+    out = np.empty_like(samples)
+    out[..., :3] = samples[..., :3] @ np.swapaxes(R, -1, -2)
+    out[..., 3:] = samples[..., 3:] @ np.swapaxes(R, -1, -2)
+    return out
+
+
+def principal_frame(points: np.ndarray) -> np.ndarray:
+    """(3, 3) proper rotation whose rows are the principal axes of (P, 3) centred points, largest
+    spread first, each axis signed so that the points' third moment along it is positive."""
+    w, E = np.linalg.eigh(points.T @ points)
+    P = E[:, np.argsort(w)[::-1]].T
+    skew = ((points @ P.T) ** 3).sum(axis=0)
+    P[:2] *= np.where(skew[:2] < 0, -1.0, 1.0)[:, None]
+    P[2] *= np.sign(np.linalg.det(P))
+    return P
+
+
+def _predict(net: OrientationNet, samples: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        return net(torch.as_tensor(samples, dtype=torch.float32)).double().numpy()
+
+
+def rotation_angles_deg(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Angles (degrees) of the rotations taking each of ``B`` to each of ``A`` (broadcast over leading axes)."""
+    cos = (np.einsum("...ij,...ij->...", A, B) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def chordal_mean(rotations: np.ndarray) -> np.ndarray:
+    """The rotation nearest (Frobenius) to the mean of (k, 3, 3) rotations."""
+    U, _, Vt = np.linalg.svd(rotations.mean(axis=0))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt
+
+
+def vote(rotations: np.ndarray) -> tuple[np.ndarray, float]:
+    """(mean of the largest group of (k, 3, 3) rotations that agree within AGREE_DEG, its share)."""
+    close = rotation_angles_deg(rotations[:, None], rotations[None, :]) <= AGREE_DEG
+    best = int(np.argmax(close.sum(axis=1)))
+    group = close[best]
+    return chordal_mean(rotations[group]), float(group.mean())
+
+
+def chamfer_to_bank(points: np.ndarray, bank: np.ndarray) -> float:
+    """Symmetric Chamfer distance of (P, 3) points to the nearest of (M, Q, 3) point sets; the
+    :data:`BANK_SHORTLIST` nearest by a first pass (every fourth bank sample to the points) are
+    compared in full."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    coarse = tree.query(bank[:, ::4].reshape(-1, 3))[0].reshape(len(bank), -1).mean(axis=1)
+    best = np.inf
+    for i in np.argsort(coarse)[:BANK_SHORTLIST]:
+        there = tree.query(bank[i])[0].mean()
+        back = cKDTree(bank[i]).query(points)[0].mean()
+        best = min(best, 0.5 * (there + back))
+    return float(best)
+
+
+def estimate_orientation(mesh: TriMesh, checkpoint: str | Path | None = None) -> Orientation:
+    """The rotation that takes ``mesh`` to the frame-field network's axes, with its agreement and
+    body likeness (see the module docstring)."""
+    model = load_orientation_model(checkpoint)
+    return orientation_of_samples(model, surface_samples(mesh.vertices, mesh.faces, LIKENESS_POINTS))
+
+
+def orientation_of_samples(model: OrientationModel, samples: np.ndarray) -> Orientation:
+    """:func:`estimate_orientation` on (LIKENESS_POINTS, 6) samples from :func:`surface_samples`."""
+    R, agreement = rotation_of_samples(model, samples[: model.config.points])
+    distance = chamfer_to_bank(turn(samples, R)[:, :3], model.bank)
+    return Orientation(R, agreement, distance, model.likeness(distance))
+
+
+def rotation_of_samples(model: OrientationModel, samples: np.ndarray) -> tuple[np.ndarray, float]:
+    """(the turn to the network's axes, the coarse vote's agreement) of the networks' (P, 6) samples."""
+    Q = SIGN_FLIPS @ principal_frame(samples[:, :3])
+    votes = _predict(model.coarse, turn(np.broadcast_to(samples, (len(Q), *samples.shape)), Q)) @ Q
+    R, agreement = vote(votes)
+    for _ in range(FINE_STEPS):
+        R = _predict(model.fine, turn(samples, R)[None])[0] @ R
+    return R, agreement
+
+
+@dataclass(frozen=True)
+class Axes:
+    """The turn a learned field was computed in, where it came from, and the mesh's body likeness."""
+
+    #: (3, 3): mesh -> the network's axes (rows: the mesh's right, up and forward directions)
+    rotation: np.ndarray
+    #: "given", "estimated", "given up, estimated forward" or "given forward, estimated up"
+    source: str
+    body_likeness: float
+    body_distance: float
+    #: the coarse vote's agreement, where the axes were estimated
+    agreement: float | None = None
+
+    def to_json(self) -> dict:
+        return {"up": np.round(self.rotation[1], 6).tolist(), "forward": np.round(self.rotation[2], 6).tolist(),
+                "source": self.source, "agreement": self.agreement, "body_likeness": round(self.body_likeness, 4),
+                "body_distance": round(self.body_distance, 4)}
+
+
+def resolve_axes(mesh: TriMesh, up=None, forward=None, checkpoint: str | Path | None = None) -> Axes:
+    """The axes a learned field uses: the given ones win, the rest is estimated.
+
+    With only ``up`` given, the estimated facing direction is turned into the plane across it
+    (or, where it is nearly parallel to ``up``, the shortest turn to ``up`` is used); with only
+    ``forward`` given, the estimated up direction is kept and ``forward`` turned into the plane
+    across it (:func:`core.mesh.rotation.canonical_rotation`). The body likeness is measured in
+    the axes used.
+    """
+    from core.mesh.rotation import canonical_rotation, unit_direction
+
+    model = load_orientation_model(checkpoint)
+    samples = surface_samples(mesh.vertices, mesh.faces, LIKENESS_POINTS)
+    if up is not None and forward is not None:
+        return _axes(model, samples, canonical_rotation(up, forward), "given", None)
+    est = orientation_of_samples(model, samples)
+    if up is None and forward is None:
+        return Axes(est.rotation, "estimated", est.body_likeness, est.body_distance, est.agreement)
+    if up is None:
+        return _axes(model, samples, canonical_rotation(est.up, forward), "given forward, estimated up", est.agreement)
+    heading = est.forward if abs(est.forward @ unit_direction("up", up)) < 0.99 else None
+    return _axes(model, samples, canonical_rotation(up, heading), "given up, estimated forward", est.agreement)
+
+
+def _axes(model: OrientationModel, samples: np.ndarray, R: np.ndarray, source: str, agreement: float | None) -> Axes:
+    distance = chamfer_to_bank(turn(samples, R)[:, :3], model.bank)
+    return Axes(R, source, model.likeness(distance), distance, agreement)

@@ -1,0 +1,112 @@
+"""The orientation estimator: surface samples, rotations, the shipped model on bodies and non-bodies,
+axes resolution, and method=auto's fallback to the curvature field."""
+import numpy as np
+import pytest
+import torch
+from meshes import body_quads, torus
+
+from core.learned.orientation import (
+    LIKENESS_THRESHOLD,
+    chordal_mean,
+    estimate_orientation,
+    resolve_axes,
+    rotation_angles_deg,
+    surface_samples,
+    vote,
+)
+from core.learned.orientation_network import rotation_from_vectors
+from core.mesh import TriMesh, validate
+from core.mesh.quadmesh import triangulate_quads
+from core.mesh.rotation import canonical_rotation
+from training.nonbodies import NON_BODIES
+
+
+def random_rotation(seed: int) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(random_state=seed).as_matrix()
+
+
+def test_surface_samples_ignore_position_scale_and_tessellation():
+    V, F = torus(48, 24)
+    a = surface_samples(V, F, 4000)
+    assert a.shape == (4000, 6)
+    assert np.allclose(np.sqrt((a[:, :3] ** 2).sum(1).mean()), 1.0)
+    assert np.allclose(np.linalg.norm(a[:, 3:], axis=1), 1.0)
+    assert np.array_equal(a, surface_samples(V, F, 4000))  # a fixed draw
+    b = surface_samples(7.0 * V + 3.0, F, 4000)
+    assert np.allclose(a, b, atol=1e-9)
+    fine = surface_samples(*torus(96, 48), 4000)  # another tessellation: the same distribution
+    assert abs(np.abs(fine[:, 2]).mean() - np.abs(a[:, 2]).mean()) < 0.02
+
+
+def test_six_numbers_give_proper_rotations_and_votes_average_them():
+    a, b = torch.randn(50, 3), torch.randn(50, 3)
+    R = rotation_from_vectors(a, b).numpy()
+    assert np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-5)
+    assert np.allclose(np.linalg.det(R), 1.0, atol=1e-5)
+    from scipy.spatial.transform import Rotation
+
+    base = random_rotation(1)
+    wobble = Rotation.from_rotvec(np.radians(3.0) * np.eye(3)[[0, 0, 1, 1]] * [[1], [-1], [1], [-1]]).as_matrix()
+    agreeing = wobble @ base  # four turns within 6° of each other
+    scattered = np.stack([random_rotation(10 + k) for k in range(3)])
+    assert rotation_angles_deg(scattered[:, None], agreeing[None]).min() > 20.0
+    R, share = vote(np.concatenate([agreeing, scattered]))
+    assert share == pytest.approx(4 / 7) and rotation_angles_deg(R, base) < 0.1
+    assert rotation_angles_deg(chordal_mean(np.stack([base, base])), base) < 1e-6
+
+
+@pytest.fixture(scope="module")
+def body(makehuman_body) -> TriMesh:
+    V, Q = body_quads()
+    return validate(V, triangulate_quads(Q))
+
+
+@pytest.mark.slow
+def test_the_shipped_model_finds_a_turned_bodys_axes(body):
+    for seed in range(6):
+        R = random_rotation(seed)
+        est = estimate_orientation(TriMesh(body.vertices @ R.T, body.faces))
+        truth = R.T  # the turned mesh back to the network's axes
+        up_error = np.degrees(np.arccos(np.clip(est.up @ truth[1], -1, 1)))
+        assert up_error < 10.0 and rotation_angles_deg(est.rotation, truth) < 15.0
+        assert est.body_likeness > LIKENESS_THRESHOLD and est.agreement > 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape", ["cube", "sphere"])
+def test_shapes_far_from_any_body_are_below_the_threshold(shape):
+    """(The likeness does not reach every non-body: a torus, a chair or a quadruped lies as near the training
+    bodies as the validation split's most unusual poses; docs/network.md#body-likeness has the table.)"""
+    assert estimate_orientation(validate(*NON_BODIES[shape]())).body_likeness < LIKENESS_THRESHOLD
+
+
+def test_given_axes_win(body):
+    R = random_rotation(3)
+    turned = TriMesh(body.vertices @ R.T, body.faces)
+    up, forward = R[:, 1], R[:, 2]  # the turned body's own up and facing directions
+    given = resolve_axes(turned, up=up, forward=forward)
+    assert given.source == "given" and np.allclose(given.rotation, canonical_rotation(up, forward))
+    assert given.body_likeness > LIKENESS_THRESHOLD
+    half = resolve_axes(turned, up=up)
+    assert half.source == "given up, estimated forward" and np.allclose(half.rotation[1], up)
+    assert rotation_angles_deg(half.rotation, R.T) < 15.0
+    other = resolve_axes(turned, forward=forward)
+    assert other.source == "given forward, estimated up"
+    assert np.degrees(np.arccos(np.clip(other.rotation[2] @ forward, -1, 1))) < 15.0
+
+
+@pytest.mark.slow
+def test_auto_uses_curvature_on_a_non_body_and_says_so(body):
+    from core.pipeline import FieldRequest, compute_field
+
+    mesh = validate(*NON_BODIES["sphere"]())
+    auto = compute_field(mesh, FieldRequest("auto"))
+    assert auto.provenance["method"] == "curvature" and auto.provenance["requested"] == "auto"
+    assert "body likeness" in auto.provenance["fallback"] and auto.provenance["axes"]["body_likeness"] < LIKENESS_THRESHOLD
+    forced = compute_field(mesh, FieldRequest("learned"))
+    assert forced.provenance["method"] == "learned" and "fallback" not in forced.provenance
+    on_body = compute_field(body, FieldRequest("auto"))
+    assert on_body.provenance["method"] == "learned" and on_body.provenance["axes"]["source"] == "estimated"
+    assert on_body.to_json()["provenance"]["axes"]["up"] == pytest.approx([0, 1, 0], abs=0.2)
