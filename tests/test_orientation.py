@@ -7,17 +7,15 @@ from meshes import body_quads, torus
 
 from core.learned.orientation import (
     LIKENESS_THRESHOLD,
-    chordal_mean,
     estimate_orientation,
     resolve_axes,
-    rotation_angles_deg,
-    surface_samples,
     vote,
 )
 from core.learned.orientation_network import rotation_from_vectors
 from core.mesh import TriMesh, validate
 from core.mesh.quadmesh import triangulate_quads
-from core.mesh.rotation import canonical_rotation
+from core.mesh.rotation import canonical_rotation, chordal_mean, rotation_angles_deg
+from core.mesh.sampling import surface_samples
 from training.nonbodies import NON_BODIES
 
 

@@ -32,12 +32,12 @@ from core.learned.orientation import (
     OrientationModel,
     orientation_of_samples,
     principal_frame,
-    rotation_angles_deg,
-    surface_samples,
     turn,
 )
 from core.learned.orientation_network import OrientationConfig, OrientationNet
 from core.mesh.quadmesh import triangulate_quads
+from core.mesh.rotation import rotation_angles_deg
+from core.mesh.sampling import surface_samples
 
 #: samples stored per body; each training step draws the network's count from them
 DATA_POINTS = 2048

@@ -31,11 +31,12 @@ import torch
 from core.errors import MeshError
 from core.learned.orientation_network import OrientationConfig, OrientationNet
 from core.mesh import TriMesh
+from core.mesh.rotation import chordal_mean, rotation_angles_deg
+from core.mesh.sampling import surface_samples
 
 DEFAULT_ORIENTATION_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "orientation.pt"
 ORIENTATION_FORMAT = "quadfield.orientation/1"
-#: the seed of the surface samples, and how many the likeness compares (the networks take the first ones)
-SAMPLE_SEED = 0
+#: how many surface samples the likeness compares (the networks take the first ones)
 LIKENESS_POINTS = 2048
 #: bank bodies compared in full after a first pass on every fourth of their samples
 BANK_SHORTLIST = 10
@@ -116,31 +117,6 @@ def _load(path: str, _mtime: int, _size: int) -> OrientationModel:
     return OrientationModel(config, nets[0], nets[1], bank, val_distances, meta)
 
 
-def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = SAMPLE_SEED) -> np.ndarray:
-    """(count, 6) area-uniform surface samples with their faces' unit normals, centred on the
-    surface's centroid and scaled to unit RMS radius, so that neither the tessellation nor the
-    mesh's units or position matter.
-
-    Inputs: vertices (n, 3), faces (m, 3). The draw is fixed by ``seed``.
-    """
-    V = np.asarray(vertices, np.float64)
-    T = V[np.asarray(faces, np.int64)]
-    cross = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-    double_area = np.linalg.norm(cross, axis=1)
-    if not np.isfinite(double_area).all() or double_area.sum() <= 0:
-        raise MeshError("degenerate", "The mesh has no surface area to estimate its orientation from.")
-    rng = np.random.default_rng(seed)
-    face = rng.choice(len(T), size=count, p=double_area / double_area.sum())
-    r1, r2 = np.sqrt(rng.uniform(size=count)), rng.uniform(size=count)
-    t = T[face]
-    p = (1 - r1)[:, None] * t[:, 0] + (r1 * (1 - r2))[:, None] * t[:, 1] + (r1 * r2)[:, None] * t[:, 2]
-    centroid = (double_area[:, None] * T.mean(axis=1)).sum(axis=0) / double_area.sum()
-    p = p - centroid
-    p /= max(np.sqrt((p**2).sum(axis=1).mean()), 1e-300)
-    n = cross[face] / np.maximum(double_area[face], 1e-300)[:, None]
-    return np.concatenate([p, n], axis=1)
-
-
 def turn(samples: np.ndarray, R: np.ndarray) -> np.ndarray:
     """(..., P, 6) samples with points and normals turned by (..., 3, 3) rotations."""
     out = np.empty_like(samples)
@@ -163,19 +139,6 @@ def principal_frame(points: np.ndarray) -> np.ndarray:
 def _predict(net: OrientationNet, samples: np.ndarray) -> np.ndarray:
     with torch.no_grad():
         return net(torch.as_tensor(samples, dtype=torch.float32)).double().numpy()
-
-
-def rotation_angles_deg(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Angles (degrees) of the rotations taking each of ``B`` to each of ``A`` (broadcast over leading axes)."""
-    cos = (np.einsum("...ij,...ij->...", A, B) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-
-def chordal_mean(rotations: np.ndarray) -> np.ndarray:
-    """The rotation nearest (Frobenius) to the mean of (k, 3, 3) rotations."""
-    U, _, Vt = np.linalg.svd(rotations.mean(axis=0))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    return U @ D @ Vt
 
 
 def vote(rotations: np.ndarray) -> tuple[np.ndarray, float]:

@@ -1,4 +1,5 @@
-"""Rotations: about an axis (Rodrigues), and the turns that bring a mesh to the network's axes."""
+"""Rotations: about an axis (Rodrigues), the turns that bring a mesh to the network's axes, and the
+angle between and the mean of rotations."""
 from __future__ import annotations
 
 import numpy as np
@@ -44,3 +45,16 @@ def canonical_rotation(up=None, forward=None) -> np.ndarray:
         raise MeshError("invalid_parameter", f"'forward' {list(forward)} must not be parallel to 'up'.")
     yaw = axis_rotation(np.array([0.0, 1.0, 0.0]), -float(np.arctan2(f[0], f[2])))  # the heading to +z
     return yaw @ R
+
+
+def rotation_angles_deg(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Angles (degrees) of the rotations taking each of ``B`` to each of ``A`` (broadcast over leading axes)."""
+    cos = (np.einsum("...ij,...ij->...", A, B) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def chordal_mean(rotations: np.ndarray) -> np.ndarray:
+    """The rotation nearest (Frobenius) to the mean of (k, 3, 3) rotations."""
+    U, _, Vt = np.linalg.svd(rotations.mean(axis=0))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt
