@@ -50,6 +50,7 @@ def main() -> None:
     from core.fields.curvature import curvature_field
     from core.fields.smoothing import smooth_frames
     from core.learned.infer import SMOOTHING_PASSES, SMOOTHING_WEIGHT, learned_field, load_checkpoint, predict, resample_for_network, transfer
+    from core.learned.orientation import resolve_axes
     from core.mesh import validate
     from training.expert_body import body_triangles
 
@@ -61,6 +62,8 @@ def main() -> None:
     parts: dict[str, float] = {}
 
     def timed_parts():
+        ta = time.perf_counter()
+        resolve_axes(mesh)
         t0 = time.perf_counter()
         V, F = resample_for_network(mesh, model.config.target_faces)
         t1 = time.perf_counter()
@@ -73,12 +76,13 @@ def main() -> None:
         if mesh.num_faces > len(F):  # a finer input is smoothed again after the transfer
             smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, SMOOTHING_PASSES, SMOOTHING_WEIGHT)
         t5 = time.perf_counter()
-        parts.update(resample=t1 - t0, network=t2 - t1, transfer=t4 - t3, smoothing=(t3 - t2) + (t5 - t4))
+        parts.update(orientation=t0 - ta, resample=t1 - t0, network=t2 - t1, transfer=t4 - t3, smoothing=(t3 - t2) + (t5 - t4))
 
     timed_parts()
     learned = median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
     curvature = median_seconds(lambda: curvature_field(mesh), args.repeats)
-    print(f"learned_field   {learned:7.3f} s  (median; one first run's parts: resample {parts['resample']:.3f}, "
+    print(f"learned_field   {learned:7.3f} s  (median, axes estimated; one first run's parts: orientation "
+          f"{parts['orientation']:.3f}, resample {parts['resample']:.3f}, "
           f"spirals+network {parts['network']:.3f}, smoothing {parts['smoothing']:.3f}, transfer {parts['transfer']:.3f})")
     print(f"curvature_field {curvature:7.3f} s")
     print(f"ratio learned / curvature: {learned / curvature:.2f}   goal: learned <= 1 s -> {'met' if learned <= 1.0 else 'NOT met'}")

@@ -67,7 +67,7 @@ def _field(mesh, method: str, expert):
 
     if method == "gt-field":
         return gt_field(mesh.vertices, mesh.faces, *expert)
-    return compute_field(mesh, FieldRequest(method=method))
+    return compute_field(mesh, FieldRequest(method=method, up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0]))  # upright bodies
 
 
 def _score(mesh, ff, expert, target_faces: int | None) -> dict:
