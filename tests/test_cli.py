@@ -42,12 +42,12 @@ def test_gt_field_curvature_field_and_compare(torus_files):
                         "pct_below_10_97", "mean_rel_size", "mean_abs_size"}
     # on a torus the expert grid follows the principal directions, and so does the baseline
     assert out["mean_angle_deg"] < 5.0
-    # a learned field of the torus turned z-up, told so with --up, is the upright torus's turned field
+    # a learned field of the torus turned z-up, told so with --up/--forward, is the upright torus's turned field
     V, F = isotropic_remesh(*torus(24, 12), 8000)
     write_obj(d / "Y.obj", V, F)
     write_obj(d / "Z.obj", V[:, [0, 2, 1]] * [1, -1, 1], F)  # y -> z, z -> -y: a quarter turn about x
-    run("field", str(d / "Y.obj"), "-o", str(d / "y.json"), "--method", "learned")
-    run("field", str(d / "Z.obj"), "-o", str(d / "z.json"), "--method", "learned", "--up", "0", "0", "1")
+    run("field", str(d / "Y.obj"), "-o", str(d / "y.json"), "--method", "learned", "--up", "0", "1", "0", "--forward", "0", "0", "1")
+    run("field", str(d / "Z.obj"), "-o", str(d / "z.json"), "--method", "learned", "--up", "0", "0", "1", "--forward", "0", "-1", "0")
     y_u, z_u = (np.asarray(json.loads((d / n).read_text())["u"]) for n in ("y.json", "z.json"))
     assert np.allclose(z_u, y_u[:, [0, 2, 1]] * [1, -1, 1], atol=1e-4)
     same = json.loads(run("compare-fields", str(d / "gt.json"), str(d / "gt.json")).stdout)
