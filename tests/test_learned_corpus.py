@@ -2,7 +2,7 @@
 with as many pieces as the input, closed iff the input is.
 
 The rows are made in code from the MakeHuman body and simple shapes: upright and turned bodies, a body with
-separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a body with
+separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a 1M-face body, a body with
 duplicated vertices, a torus (genus 1, not a body) and a genus-2 figure. With no method named (auto), a z-up
 body gets the learned field in its own axes, and a cube and a sphere (far from any body) the curvature field.
 """
@@ -69,6 +69,13 @@ def _torus():
     return torus(64, 32)
 
 
+def _million():
+    import trimesh
+
+    V, F = trimesh.remesh.subdivide(*body_triangles(62500))  # each split into four: 989k faces
+    return trimesh.remesh.subdivide(V, F)
+
+
 def _z_up():
     V, F = _body()
     return V @ np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]).T, F  # Blender's axes: y -> z, z -> -y
@@ -85,6 +92,7 @@ CASES = {
     "duplicated-vertices": (_duplicated_vertices, 56355),
     "torus": (_torus, 20848),
     "genus-2": (double_torus, 21747),
+    "body-1M-faces": (_million, 67500),  # about 2.5 minutes and 4 GB: the input's resolution barely moves the size
 }
 
 
