@@ -254,9 +254,11 @@ async function init() {
   try {
     const model = await getJson("/v1/model");
     if (!model.loaded) {
-      const learned = $("method").querySelector('option[value="learned"]');
-      learned.disabled = true;
-      learned.textContent += " – no checkpoint loaded";
+      for (const name of ["auto", "learned"]) {
+        const option = $("method").querySelector(`option[value="${name}"]`);
+        option.disabled = true;
+        option.textContent += " – no checkpoint loaded";
+      }
       $("method").value = "curvature";
     }
   } catch {
