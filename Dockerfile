@@ -46,7 +46,7 @@ COPY --from=viewer /src/service/static/ service/static/
 RUN pip install -c constraints.txt --extra-index-url "${TORCH_INDEX_URL}" \
         ${TORCH_FIND_LINKS:+--find-links "${TORCH_FIND_LINKS}"} . \
     && python -c "import torch; print('torch', torch.__version__)"
-# the shipped checkpoint (models/default.pt) and its model card
+# the shipped checkpoints (models/default.pt, the frame-field network; models/orientation.pt, the axes) and their model card
 COPY models/ /app/models/
 
 RUN useradd --create-home --uid 10001 quadfield \
