@@ -18,6 +18,7 @@ import torch
 
 from core.fields.frame_field import FrameField
 from core.fields.smoothing import smooth_frames
+from core.learned.checkpoint_file import checkpoint_key
 from core.learned.config import NetworkConfig
 from core.learned.network import FrameFieldNet, prepare
 from core.learned.orientation import Axes, resolve_axes
@@ -39,11 +40,7 @@ SMOOTHING_WEIGHT = 0.5
 
 def load_checkpoint(path: str | Path | None = None) -> tuple[FrameFieldNet, dict]:
     """(model in eval mode, metadata: config, metrics, manifest hash, training options, path)."""
-    path = Path(path) if path else DEFAULT_CHECKPOINT
-    if not path.is_file():
-        raise MeshError("checkpoint_not_found", f"Network checkpoint '{path}' does not exist.")
-    stat = path.stat()
-    return _load(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    return _load(*checkpoint_key(path, DEFAULT_CHECKPOINT, "Network"))
 
 
 @lru_cache(maxsize=4)

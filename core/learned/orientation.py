@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from core.errors import MeshError
+from core.learned.checkpoint_file import checkpoint_key
 from core.learned.orientation_network import OrientationConfig, OrientationNet
 from core.mesh import TriMesh
 from core.mesh.rotation import chordal_mean, rotation_angles_deg
@@ -89,11 +90,8 @@ class OrientationModel:
 
 
 def load_orientation_model(path: str | Path | None = None) -> OrientationModel:
-    path = Path(path) if path else DEFAULT_ORIENTATION_CHECKPOINT
-    if not path.is_file():
-        raise MeshError("checkpoint_not_found", f"Orientation checkpoint '{path}' does not exist.")
-    stat = path.stat()
-    return _load(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    """The orientation networks, bank and calibration (default checkpoint models/orientation.pt)."""
+    return _load(*checkpoint_key(path, DEFAULT_ORIENTATION_CHECKPOINT, "Orientation"))
 
 
 @lru_cache(maxsize=2)
