@@ -4,7 +4,8 @@ with as many pieces as the input, closed iff the input is.
 The rows are made in code from the MakeHuman body and simple shapes: upright and turned bodies, a body with
 separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a 1M-face body, a body with
 duplicated vertices, a torus (genus 1, not a body) and a genus-2 figure. With no method named (auto), a z-up
-body gets the learned field in its own axes, and a cube and a sphere (far from any body) the curvature field.
+body and a body on a box get the learned field in their own axes, and a cube and a sphere (far from any body)
+the curvature field.
 """
 from __future__ import annotations
 
@@ -113,6 +114,7 @@ def test_the_learned_method_gives_the_expected_outcome(name):
 #: name -> (mesh, the method auto uses, the up direction it finds for a body)
 AUTO_CASES = {
     "z-up-body": (_z_up, "learned", (0.0, 0.0, 1.0)),
+    "body-on-a-box": (_on_a_box, "learned", (0.0, 1.0, 0.0)),  # the pieces are sampled together
     "cube": (lambda: cube(16, quads=False), "curvature", None),
     "sphere": (lambda: sphere(4), "curvature", None),
 }
