@@ -4,7 +4,7 @@
         [--extra out/nonbody/spot.obj ...]
 
 Every mesh is turned by ``--rotations`` uniformly random rotations (training.evaluate.random_turn)
-and its orientation estimated with no axes declared (core.learned.orientation.estimate_orientation).
+and its axes estimated, none declared (core.learned.orientation.resolve_axes).
 The non-bodies are those of training.nonbodies (torus, cube, sphere, chair of boxes, quadruped of
 ellipsoids, a genus-2 figure) plus any ``--extra`` mesh files. Prints the body distance and the
 likeness per group (min / median / max), whether the distances of bodies and non-bodies overlap,
@@ -23,14 +23,14 @@ import numpy as np
 
 def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float]]:
     """(body distance, body likeness) of ``mesh`` under each random rotation."""
-    from core.learned.orientation import estimate_orientation
+    from core.learned.orientation import resolve_axes
     from core.mesh import TriMesh
     from training.evaluate import random_turn
 
     out = []
     for draw in range(rotations):
         R = random_turn(index, draw)
-        est = estimate_orientation(TriMesh(mesh.vertices @ R.T, mesh.faces))
+        est = resolve_axes(TriMesh(mesh.vertices @ R.T, mesh.faces))
         out.append((est.body_distance, est.body_likeness))
     return out
 

@@ -7,7 +7,6 @@ from meshes import body_quads, torus
 
 from core.learned.orientation import (
     LIKENESS_THRESHOLD,
-    estimate_orientation,
     resolve_axes,
     vote,
 )
@@ -65,7 +64,7 @@ def body(makehuman_body) -> TriMesh:
 def test_the_shipped_model_finds_a_turned_bodys_axes(body):
     for seed in range(6):
         R = random_rotation(seed)
-        est = estimate_orientation(TriMesh(body.vertices @ R.T, body.faces))
+        est = resolve_axes(TriMesh(body.vertices @ R.T, body.faces))
         truth = R.T  # the turned mesh back to the network's axes
         up_error = np.degrees(np.arccos(np.clip(est.up @ truth[1], -1, 1)))
         assert up_error < 10.0 and rotation_angles_deg(est.rotation, truth) < 15.0
@@ -77,7 +76,7 @@ def test_the_shipped_model_finds_a_turned_bodys_axes(body):
 def test_shapes_far_from_any_body_are_below_the_threshold(shape):
     """(The likeness does not reach every non-body: a torus, a chair or a quadruped lies as near the training
     bodies as the validation split's most unusual poses; docs/network.md#body-likeness has the table.)"""
-    assert estimate_orientation(validate(*NON_BODIES[shape]())).body_likeness < LIKENESS_THRESHOLD
+    assert resolve_axes(validate(*NON_BODIES[shape]())).body_likeness < LIKENESS_THRESHOLD
 
 
 def test_given_axes_win(body):

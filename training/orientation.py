@@ -30,7 +30,7 @@ from core.learned.orientation import (
     ORIENTATION_FORMAT,
     SIGN_FLIPS,
     OrientationModel,
-    orientation_of_samples,
+    axes_of_samples,
     principal_frame,
     turn,
 )
@@ -156,8 +156,7 @@ def batch(data: np.ndarray, points: int, coarse: bool, size: int, rng: np.random
         R = random_rotations(size, COARSE_JITTER_DEG, rng) @ SIGN_FLIPS[rng.integers(4, size=size)] @ frames
     else:
         R = random_rotations(size, FINE_MAX_DEG, rng)
-    x = np.concatenate([x[..., :3] @ np.swapaxes(R, 1, 2), x[..., 3:] @ np.swapaxes(R, 1, 2)], axis=-1)
-    return torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(np.swapaxes(R, 1, 2).copy(), dtype=torch.float32)
+    return torch.as_tensor(turn(x, R), dtype=torch.float32), torch.as_tensor(np.swapaxes(R, 1, 2).copy(), dtype=torch.float32)
 
 
 def train_net(data: np.ndarray, config: OrientationConfig, coarse: bool, steps: int, options: OrientationTrainOptions,
@@ -189,7 +188,7 @@ def up_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -
     up_err, rot_err, distances = [], [], []
     for k, body in enumerate(samples):
         for R in turns[k]:
-            est = orientation_of_samples(model, turn(body, R))
+            est = axes_of_samples(model, turn(body, R))
             truth = R.T  # the turned mesh's own axes back to the network's
             up_err.append(np.degrees(np.arccos(np.clip(est.rotation[1] @ truth[1], -1, 1))))
             rot_err.append(float(rotation_angles_deg(est.rotation, truth)))

@@ -1,7 +1,7 @@
 """Which way a mesh's body is up and facing, and how much it looks like the bodies the networks know.
 
 The frame-field network was trained on y-up bodies facing +z. When a request does not declare
-its axes, :func:`estimate_orientation` finds them with the orientation networks
+its axes, :func:`resolve_axes` finds them with the orientation networks
 (:mod:`core.learned.orientation_network`), in three steps on fixed surface samples of the mesh:
 
 1. Coarse: the samples are turned into their principal axes (:func:`principal_frame`), whose
@@ -48,27 +48,6 @@ FINE_STEPS = 2
 #: below this body likeness (farther from the training bodies than 98 % of the validation bodies),
 #: method=auto uses the curvature field instead of the network
 LIKENESS_THRESHOLD = 0.02
-
-
-@dataclass(frozen=True)
-class Orientation:
-    """The estimated turn of a mesh to the network's axes, and how sure and how body-like it is."""
-
-    #: (3, 3): rows are the mesh's right, up and forward directions; ``rotation @ p`` is in the network's axes
-    rotation: np.ndarray
-    #: share of the coarse votes that agree with the estimate
-    agreement: float
-    #: symmetric Chamfer distance to the nearest training body, in RMS radii
-    body_distance: float
-    body_likeness: float
-
-    @property
-    def up(self) -> np.ndarray:
-        return self.rotation[1]
-
-    @property
-    def forward(self) -> np.ndarray:
-        return self.rotation[2]
 
 
 @dataclass(frozen=True)
@@ -163,20 +142,6 @@ def chamfer_to_bank(points: np.ndarray, bank: np.ndarray) -> float:
     return float(best)
 
 
-def estimate_orientation(mesh: TriMesh, checkpoint: str | Path | None = None) -> Orientation:
-    """The rotation that takes ``mesh`` to the frame-field network's axes, with its agreement and
-    body likeness (see the module docstring)."""
-    model = load_orientation_model(checkpoint)
-    return orientation_of_samples(model, surface_samples(mesh.vertices, mesh.faces, LIKENESS_POINTS))
-
-
-def orientation_of_samples(model: OrientationModel, samples: np.ndarray) -> Orientation:
-    """:func:`estimate_orientation` on (LIKENESS_POINTS, 6) samples from :func:`surface_samples`."""
-    R, agreement = rotation_of_samples(model, samples[: model.config.points])
-    distance = chamfer_to_bank(turn(samples, R)[:, :3], model.bank)
-    return Orientation(R, agreement, distance, model.likeness(distance))
-
-
 def rotation_of_samples(model: OrientationModel, samples: np.ndarray) -> tuple[np.ndarray, float]:
     """(the turn to the network's axes, the coarse vote's agreement) of the networks' (P, 6) samples."""
     Q = SIGN_FLIPS @ principal_frame(samples[:, :3])
@@ -189,16 +154,25 @@ def rotation_of_samples(model: OrientationModel, samples: np.ndarray) -> tuple[n
 
 @dataclass(frozen=True)
 class Axes:
-    """The turn a learned field was computed in, where it came from, and the mesh's body likeness."""
+    """The turn a learned field is computed in, where it came from, and the mesh's body likeness."""
 
     #: (3, 3): mesh -> the network's axes (rows: the mesh's right, up and forward directions)
     rotation: np.ndarray
     #: "given", "estimated", "given up, estimated forward" or "given forward, estimated up"
     source: str
     body_likeness: float
+    #: symmetric Chamfer distance to the nearest training body, in RMS radii
     body_distance: float
-    #: the coarse vote's agreement, where the axes were estimated
+    #: the coarse vote's agreement, where anything was estimated
     agreement: float | None = None
+
+    @property
+    def up(self) -> np.ndarray:
+        return self.rotation[1]
+
+    @property
+    def forward(self) -> np.ndarray:
+        return self.rotation[2]
 
     def to_json(self) -> dict:
         return {"up": np.round(self.rotation[1], 6).tolist(), "forward": np.round(self.rotation[2], 6).tolist(),
@@ -207,29 +181,34 @@ class Axes:
 
 
 def resolve_axes(mesh: TriMesh, up=None, forward=None, checkpoint: str | Path | None = None) -> Axes:
-    """The axes a learned field uses: the given ones win, the rest is estimated.
+    """The axes a learned field uses (see :func:`axes_of_samples`), from :data:`LIKENESS_POINTS`
+    fixed surface samples of ``mesh``."""
+    model = load_orientation_model(checkpoint)
+    return axes_of_samples(model, surface_samples(mesh.vertices, mesh.faces, LIKENESS_POINTS), up, forward)
+
+
+def axes_of_samples(model: OrientationModel, samples: np.ndarray, up=None, forward=None) -> Axes:
+    """The given axes win, the rest is estimated from (LIKENESS_POINTS, 6) samples (the networks take the first ones).
 
     With only ``up`` given, the estimated facing direction is turned into the plane across it
     (or, where it is nearly parallel to ``up``, the shortest turn to ``up`` is used); with only
     ``forward`` given, the estimated up direction is kept and ``forward`` turned into the plane
-    across it (:func:`core.mesh.rotation.canonical_rotation`). The body likeness is measured in
-    the axes used.
+    across it (:func:`core.mesh.rotation.canonical_rotation`). The body likeness is measured once,
+    in the axes used.
     """
     from core.mesh.rotation import canonical_rotation, unit_direction
 
-    model = load_orientation_model(checkpoint)
-    samples = surface_samples(mesh.vertices, mesh.faces, LIKENESS_POINTS)
+    agreement = None
     if up is not None and forward is not None:
-        return _axes(model, samples, canonical_rotation(up, forward), "given", None)
-    est = orientation_of_samples(model, samples)
-    if up is None and forward is None:
-        return Axes(est.rotation, "estimated", est.body_likeness, est.body_distance, est.agreement)
-    if up is None:
-        return _axes(model, samples, canonical_rotation(est.up, forward), "given forward, estimated up", est.agreement)
-    heading = est.forward if abs(est.forward @ unit_direction("up", up)) < 0.99 else None
-    return _axes(model, samples, canonical_rotation(up, heading), "given up, estimated forward", est.agreement)
-
-
-def _axes(model: OrientationModel, samples: np.ndarray, R: np.ndarray, source: str, agreement: float | None) -> Axes:
+        R, source = canonical_rotation(up, forward), "given"
+    else:
+        estimate, agreement = rotation_of_samples(model, samples[: model.config.points])
+        if up is None and forward is None:
+            R, source = estimate, "estimated"
+        elif up is None:
+            R, source = canonical_rotation(estimate[1], forward), "given forward, estimated up"
+        else:
+            heading = estimate[2] if abs(estimate[2] @ unit_direction("up", up)) < 0.99 else None
+            R, source = canonical_rotation(up, heading), "given up, estimated forward"
     distance = chamfer_to_bank(turn(samples, R)[:, :3], model.bank)
     return Axes(R, source, model.likeness(distance), distance, agreement)
