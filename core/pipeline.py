@@ -19,6 +19,8 @@ from core.mesh import TriMesh
 
 #: "auto": learned, or curvature where the mesh looks unlike a body (core.learned.orientation's likeness)
 METHODS = ("auto", "learned", "curvature")
+#: the methods that need the network's checkpoint
+NETWORK_METHODS = ("auto", "learned")
 
 #: progress(stage, fraction of the whole run at which the stage starts)
 Progress = Callable[[str, float], None]

@@ -17,6 +17,7 @@ from fastapi import Depends, File, Form, Query, Request, UploadFile
 from core.errors import MeshError
 from core.mesh import SUPPORTED_FORMATS, detect_format
 from core.mesh.sniff import sniff
+from core.pipeline import NETWORK_METHODS
 from core.quadrangulate.jacobian import MAX_SCALE
 from service.errors import ApiError
 from service.pipeline import JobInput
@@ -178,7 +179,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
         raise
     field = field_text(upload.field, settings.max_upload_bytes) if upload.field is not None else None
     method = options.method or settings.default_method
-    if field is None and method in ("auto", "learned") and not ctx.model.ready:
+    if field is None and method in NETWORK_METHODS and not ctx.model.ready:
         raise ApiError(503, "model_unavailable", f"method=learned needs the network checkpoint, which is not loaded: {ctx.model.reason} "
                        "Use method=curvature, or upload a field.")
     target_faces = options.target_faces

@@ -19,7 +19,7 @@ import numpy as np
 from core import pipeline
 from core.fields.frame_field import FrameField, parse_json_text
 from core.mesh import MeshError, load
-from core.pipeline import FieldRequest, QuadRequest
+from core.pipeline import NETWORK_METHODS, FieldRequest, QuadRequest
 
 Progress = Callable[[str, float], None]
 
@@ -164,7 +164,7 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     if inp.input_path:
         write_input_mesh(Path(inp.input_path), mesh.vertices, mesh.faces)
     uploaded = given_field(mesh, inp)
-    if uploaded is None and inp.method in ("auto", "learned") and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
+    if uploaded is None and inp.method in NETWORK_METHODS and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
         raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
     quad_request = QuadRequest(inp.scale, inp.target_faces, inp.time_limit) if inp.quadrangulate else None
     out = pipeline.run(mesh, FieldRequest(inp.method, inp.checkpoint, up=inp.up, forward=inp.forward), quad_request,

@@ -70,15 +70,15 @@ def quadmesh(
         body = export(vertices, quads, output_format)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    quality = summary.get("quality") or {}
+    quality, report = summary.get("quality") or {}, summary.get("report") or {}
     headers = {
         "Content-Disposition": f'attachment; filename="quadmesh.{output_format}"',
         "X-Quadfield-Quads": str(quality.get("faces", len(quads))),
         "X-Quadfield-Irregular-Vertices": str((quality.get("irregular_vertices") or {}).get("total", "")),
         "X-Quadfield-Hausdorff": str((quality.get("hausdorff") or {}).get("two_sided", "")),
-        "X-Quadfield-Field-Method": str((summary.get("report") or {}).get("field_source", "")),
+        "X-Quadfield-Field-Method": str(report.get("field_source", "")),
     }
-    fallback = ((summary.get("report") or {}).get("field") or {}).get("fallback")
+    fallback = (report.get("field") or {}).get("fallback")
     if fallback:
         headers["X-Quadfield-Fallback"] = fallback
     return Response(body, media_type=MEDIA_TYPES[output_format], headers=headers)
