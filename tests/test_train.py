@@ -226,3 +226,22 @@ def test_evaluate_with_random_rotations_reports_the_estimated_up_axis(dataset, t
     assert result["orientation"]["up_mean_deg"] == pytest.approx(np.mean(errors))
     assert result["orientation"]["up_within_10_deg"] == pytest.approx(np.mean(np.asarray(errors) <= 10.0))
     assert "up-axis error" in result["markdown"]
+
+
+@pytest.mark.slow
+def test_evaluate_with_estimated_axes_scores_the_undeclared_field(dataset, tmp_path):
+    """--estimate-axes: the upright meshes' axes are left to the estimator, so the learned row is the
+    field a user who names no axes gets."""
+    from core.fields.frame_field import matched_errors
+    from core.learned.infer import learned_field
+    from training.evaluate import _load, evaluate
+    from training.samples import split_files
+
+    run = tmp_path / "run"
+    train(TrainOptions(data=str(dataset), out=str(run), epochs=1, epoch_steps=1, lr=1e-3, faces_per_step=100, progress=False))
+    result = evaluate(run / "best.pt", dataset, "test", tmp_path / "e", baseline=False, layout=False, estimate_axes=True)
+    mesh, gu, gv, _ = _load(split_files(dataset, "test")[0])
+    ff = learned_field(mesh, run / "best.pt")
+    assert ff.provenance["axes"]["source"] == "estimated" and result["estimate_axes"] is True
+    expected = matched_errors(ff.u, ff.v, gu, gv)["angle_deg"].mean()
+    assert result["summary"]["learned"]["mean_angle_deg"] == pytest.approx(expected)

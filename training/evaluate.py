@@ -95,7 +95,7 @@ def random_turn(sample: int, draw: int) -> np.ndarray:
     return Rotation.random(random_state=np.random.default_rng([sample, draw])).as_matrix()
 
 
-def _variants(path: Path, k: int, tilt_deg: float, yaw_deg: float, random_rotations: int):
+def _variants(path: Path, k: int, tilt_deg: float, yaw_deg: float, random_rotations: int, estimate_axes: bool):
     """The sample ``k`` as it is evaluated: (mesh, GT u, GT v, expert quads or None, the axes to
     declare, the random rotation or None), once, or once per random rotation."""
     mesh, gu, gv, expert = _load(path)
@@ -108,19 +108,21 @@ def _variants(path: Path, k: int, tilt_deg: float, yaw_deg: float, random_rotati
         mesh, gu, gv = tilted(mesh, gu, gv, tilt_deg, seed=k, yaw=yaw_deg)
         if expert is not None:
             expert = expert[0] @ tilt_rotation(tilt_deg, seed=k, yaw=yaw_deg).T, expert[1]
-    yield mesh, gu, gv, expert, {"up": (0.0, 1.0, 0.0), "forward": (0.0, 0.0, 1.0)}, None
+    yield mesh, gu, gv, expert, {} if estimate_axes else {"up": (0.0, 1.0, 0.0), "forward": (0.0, 0.0, 1.0)}, None
 
 
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
-             yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True, random_rotations: int = 0) -> dict:
+             yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True, random_rotations: int = 0,
+             estimate_axes: bool = False) -> dict:
     """Table-1 metrics of the learned field in the bodies' declared axes (y-up, facing +z).
 
     With ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from upright / from facing
     +z and the axes are still declared y-up, +z (the network's robustness to wrong axes). With
     ``random_rotations`` = n, every mesh is instead turned by n uniformly random rotations and its
     axes are not declared, so the orientation estimator finds them; the up-axis errors are
-    reported beside the field's. ``smoothing=False`` scores the network's raw per-face predictions
+    reported beside the field's. ``estimate_axes`` leaves the axes of the unturned meshes
+    undeclared too (what a user who names no axes gets), layout scores included. ``smoothing=False`` scores the network's raw per-face predictions
     (the learned field without its smoothing passes). With ``layout``, samples that store Q also
     get layout scores per method (per sample, and their means); not with random rotations."""
     torch.set_num_threads(max(1, threads))
@@ -139,7 +141,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     per_sample = []
     up_errors: list[float] = []
     for k, path in enumerate(files):
-        for mesh, gu, gv, expert, axes, R in _variants(path, k, tilt_deg, yaw_deg, random_rotations):
+        for mesh, gu, gv, expert, axes, R in _variants(path, k, tilt_deg, yaw_deg, random_rotations, estimate_axes):
             row = {"sample": path.name, "faces": mesh.num_faces}
             for method in methods:
                 t = time.perf_counter()
@@ -173,6 +175,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "tilt_deg": tilt_deg,
         "yaw_deg": yaw_deg,
         "random_rotations": random_rotations,
+        "estimate_axes": estimate_axes,
         "smoothing": smoothing,
         "samples": len(files),
         "faces": int(sum(r["faces"] for r in per_sample)),

@@ -55,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="turn every mesh this far about y first (its heading, away from facing +z)")
     p.add_argument("--random-rotation", type=int, default=0, metavar="N",
                    help="turn every mesh by N uniformly random rotations and leave its axes undeclared (the orientation estimator finds them)")
+    p.add_argument("--estimate-axes", action="store_true",
+                   help="leave the upright meshes' axes undeclared too (the estimator finds them), layout scores included")
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("train-orientation", help="train the orientation estimator (up and facing directions, body likeness)")
@@ -106,6 +108,7 @@ def _cmd_evaluate(args) -> int:
 
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
                       baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw,
-                      smoothing=not args.raw_network, random_rotations=args.random_rotation)
+                      smoothing=not args.raw_network, random_rotations=args.random_rotation,
+                      estimate_axes=args.estimate_axes)
     print(result["markdown"])
     return 0
