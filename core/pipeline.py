@@ -16,6 +16,7 @@ import numpy as np
 from core.errors import MeshError
 from core.fields.frame_field import FrameField
 from core.mesh import TriMesh
+from core.mesh.mirror_plane import SYMMETRY_MODES, SYMMETRY_RESIDUAL, MirrorPlane
 
 #: "auto": learned, or curvature where the mesh looks unlike a body (core.learned.orientation's likeness)
 METHODS = ("auto", "learned", "curvature")
@@ -25,7 +26,7 @@ NETWORK_METHODS = ("auto", "learned")
 #: progress(stage, fraction of the whole run at which the stage starts)
 Progress = Callable[[str, float], None]
 #: (stage, progress fraction at its start) in the order :func:`run` runs them, after loading (0.0)
-STAGES = (("field", 0.1), ("quadrangulate", 0.35), ("quality", 0.9))
+STAGES = (("field", 0.1), ("symmetry", 0.3), ("quadrangulate", 0.35), ("quality", 0.9))
 
 
 @dataclass
@@ -42,12 +43,29 @@ class FieldRequest:
 
 @dataclass
 class QuadRequest:
-    """The quad mesh's size (at most one of ``scale`` and ``target_faces``) and the per-stage time limit."""
+    """The quad mesh's size (at most one of ``scale`` and ``target_faces``), the per-stage time limit,
+    and its mirror symmetry (core.mesh.mirror_plane.SYMMETRY_MODES; the command line and the service
+    ask for "auto")."""
 
     scale: float | None = None
     target_faces: int | None = None
     time_limit: float | None = None
     quality: bool = True
+    symmetry: str = "none"
+
+
+@dataclass
+class SymmetryOutcome:
+    """What the symmetry stage found and did: the plane (None: no symmetry enforced) and why."""
+
+    requested: str
+    plane: MirrorPlane | None = None
+    residual: float | None = None
+    reason: str | None = None
+
+    def to_json(self) -> dict:
+        return {"requested": self.requested, "plane": self.plane.to_json() if self.plane else None,
+                "residual": self.residual, "enforced": self.plane is not None, "reason": self.reason}
 
 
 @dataclass
@@ -102,8 +120,8 @@ def run(
     progress: Progress = lambda stage, fraction: None,
 ) -> PipelineOutput:
     """The given field (or the requested one), then, with a ``quad_request``, the quad mesh and its quality."""
-    from core.quadrangulate import quadrangulate
     from core.quality.report import quality_report
+    from core.quality.symmetry import symmetry_report
 
     stages = dict(STAGES)
     timings: dict[str, float] = {}
@@ -118,16 +136,66 @@ def run(
     if quad_request is None:
         return PipelineOutput(ff, timings=timings)
 
+    t = stage("symmetry")
+    symmetry = find_symmetry(mesh, quad_request.symmetry)
+    if symmetry.plane is not None and given_field is None:
+        ff = mirrored_field(mesh, ff, symmetry.plane)
+    timings["symmetry"] = time.perf_counter() - t
+
     t = stage("quadrangulate")
-    res = quadrangulate(mesh, ff, scale=quad_request.scale, target_faces=quad_request.target_faces, time_limit=quad_request.time_limit)
+    res = _quadrangulate(mesh, ff, quad_request, symmetry)
     timings["quadrangulate"] = time.perf_counter() - t
     for sub, seconds in (res.report.get("timings") or {}).items():  # the quadrangulator's own stages
         timings[f"quadrangulate.{sub}"] = float(seconds)
+    res.report["symmetry"] = symmetry.to_json()
     vertices = np.asarray(res.vertices, float).reshape(-1, 3)
     quads = np.asarray(res.quads, np.int64).reshape(-1, 4)
     quality = None
     if quad_request.quality:
         t = stage("quality")
         quality = quality_report(mesh.vertices, mesh.faces, vertices, quads)
+        quality["symmetry"] = symmetry_report(vertices, quads, symmetry.plane, symmetry.residual)
         timings["quality"] = time.perf_counter() - t
     return PipelineOutput(ff, vertices, quads, res.report, quality, timings)
+
+
+def find_symmetry(mesh: TriMesh, mode: str) -> SymmetryOutcome:
+    """The mirror plane to enforce for ``mode`` (auto: the mesh's own, when it has one; x, y, z: that normal)."""
+    if mode not in SYMMETRY_MODES:
+        raise MeshError("invalid_parameter", f"Unknown symmetry '{mode}'; use one of {', '.join(SYMMETRY_MODES)}.")
+    if mode == "none":
+        return SymmetryOutcome(mode, reason="not asked for")
+    from core.mesh.mirror_plane import find_mirror_plane
+
+    fit = find_mirror_plane(mesh, mode)
+    if fit.plane is None:
+        return SymmetryOutcome(mode, None, fit.residual, f"no symmetry: the best mirror plane leaves a residual of "
+                                                         f"{fit.residual:.4f} RMS radii, above {SYMMETRY_RESIDUAL}")
+    return SymmetryOutcome(mode, fit.plane, fit.residual)
+
+
+def mirrored_field(mesh: TriMesh, ff: FrameField, plane: MirrorPlane) -> FrameField:
+    """``ff`` averaged with its mirror image (core.fields.mirror), with its singular vertices found again."""
+    from core.fields.mirror import mirror_averaged
+    from core.fields.singularities import field_singularities
+
+    averaged = mirror_averaged(mesh, ff, plane)
+    averaged.singularities = field_singularities(mesh, averaged)
+    return averaged
+
+
+def _quadrangulate(mesh: TriMesh, ff: FrameField, request: QuadRequest, symmetry: SymmetryOutcome):
+    """The quad mesh, mirror-symmetric where a plane was found; where the halves cannot be welded,
+    the asymmetric one, with the reason in ``symmetry``."""
+    from core.quadrangulate import quadrangulate
+    from core.quadrangulate.symmetric import quadrangulate_symmetric
+
+    sizes = {"scale": request.scale, "target_faces": request.target_faces, "time_limit": request.time_limit}
+    if symmetry.plane is not None:
+        try:
+            return quadrangulate_symmetric(mesh, ff, symmetry.plane, **sizes)
+        except MeshError as exc:
+            if exc.code not in ("symmetry_failed", "no_symmetric_half"):
+                raise
+            symmetry.reason, symmetry.plane = f"symmetry not enforced: {exc.detail}", None
+    return quadrangulate(mesh, ff, **sizes)

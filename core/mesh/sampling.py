@@ -6,10 +6,8 @@ import numpy as np
 from core.errors import MeshError
 
 
-def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
-    """(count, 6) area-uniform surface samples with their faces' unit normals, centred on the
-    surface's centroid and scaled to unit RMS radius, so that neither the tessellation nor the
-    mesh's units or position matter.
+def world_surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """(count, 6) area-uniform surface samples in the mesh's own coordinates, with their faces' unit normals.
 
     Inputs: vertices (n, 3), faces (m, 3). The draw is fixed by ``seed``.
     """
@@ -24,8 +22,24 @@ def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: i
     r1, r2 = np.sqrt(rng.uniform(size=count)), rng.uniform(size=count)
     t = T[face]
     p = (1 - r1)[:, None] * t[:, 0] + (r1 * (1 - r2))[:, None] * t[:, 1] + (r1 * r2)[:, None] * t[:, 2]
-    centroid = (double_area[:, None] * T.mean(axis=1)).sum(axis=0) / double_area.sum()
-    p = p - centroid
-    p /= max(np.sqrt((p**2).sum(axis=1).mean()), 1e-300)
     n = cross[face] / np.maximum(double_area[face], 1e-300)[:, None]
     return np.concatenate([p, n], axis=1)
+
+
+def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(3,) the area-weighted centroid of the surface."""
+    T = np.asarray(vertices, np.float64)[np.asarray(faces, np.int64)]
+    double_area = np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
+    return (double_area[:, None] * T.mean(axis=1)).sum(axis=0) / max(double_area.sum(), 1e-300)
+
+
+def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """(count, 6) :func:`world_surface_samples` centred on the surface's centroid and scaled to unit
+    RMS radius, so that neither the tessellation nor the mesh's units or position matter.
+
+    Inputs: vertices (n, 3), faces (m, 3). The draw is fixed by ``seed``.
+    """
+    samples = world_surface_samples(vertices, faces, count, seed)
+    p = samples[:, :3] - surface_centroid(vertices, faces)
+    p /= max(np.sqrt((p**2).sum(axis=1).mean()), 1e-300)
+    return np.concatenate([p, samples[:, 3:]], axis=1)
