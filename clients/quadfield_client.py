@@ -42,7 +42,7 @@ class Client:
     def submit(self, mesh: str | Path | bytes, filename: str | None = None, **params) -> dict:
         """POST /v1/jobs with a mesh file (a path, or bytes plus ``filename``); returns the created job.
 
-        ``params`` are the query parameters: method, target_faces, scale, up / forward as (x, y, z).
+        ``params`` are the query parameters: method, target_faces, scale, symmetry, up / forward as (x, y, z).
         """
         if isinstance(mesh, (str, Path)):
             filename, data = Path(mesh).name, Path(mesh).read_bytes()

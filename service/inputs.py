@@ -23,6 +23,9 @@ from service.errors import ApiError
 from service.pipeline import JobInput
 
 Method = Literal["auto", "learned", "curvature"]
+Symmetry = Literal["auto", "x", "y", "z", "none"]
+SYMMETRY_DESCRIPTION = ("mirror symmetry of the quad mesh: auto (find the mesh's mirror plane and enforce it when there is one), "
+                        "x, y or z (the plane's normal; enforced) or none")
 OutputFormat = Literal["obj", "glb"]
 UP_DESCRIPTION = "the mesh's up direction for the learned field as 'X,Y,Z' (a z-up scan: 0,0,1; default: estimated)"
 FORWARD_DESCRIPTION = "the direction the body faces, for the learned field, as 'X,Y,Z' (default: estimated)"
@@ -102,9 +105,10 @@ class QuadOptions:
         method: Method | None = Query(None, description="field method when no field is uploaded (default: the server's)"),
         target_faces: int | None = Query(None, ge=1, le=100_000_000, description="approximate number of quads wanted"),
         scale: float | None = Query(None, gt=0, description="global edge-length factor applied to the field's sizes"),
+        symmetry: Symmetry = Query("auto", description=SYMMETRY_DESCRIPTION),
         orientation: Orientation = Depends(),
     ):
-        self.method, self.target_faces, self.scale = method, target_faces, scale
+        self.method, self.target_faces, self.scale, self.symmetry = method, target_faces, scale, symmetry
         self.up, self.forward = orientation.up, orientation.forward
 
 
@@ -116,7 +120,7 @@ class FieldOptions:
         method: Method | None = Query(None, description="field method (default: the server's)"),
         orientation: Orientation = Depends(),
     ):
-        self.method, self.target_faces, self.scale = method, None, None
+        self.method, self.target_faces, self.scale, self.symmetry = method, None, None, "none"
         self.up, self.forward = orientation.up, orientation.forward
 
 
@@ -196,7 +200,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
     return JobInput(
         mesh=b"", mesh_path=str(mesh_path), format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
         max_faces=face_limit, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
-        time_limit=0.9 * limit, quadrangulate=quadrangulate, keep_field=keep_field,
+        time_limit=0.9 * limit, quadrangulate=quadrangulate, keep_field=keep_field, symmetry=options.symmetry,
         up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
     )
 
@@ -205,6 +209,6 @@ def params_of(inp: JobInput, upload: Upload) -> dict:
     """What a job was asked to do, for its status document (what the mesh holds is in its report)."""
     return {
         "filename": upload.file.filename, "format": inp.format, "method": inp.method if inp.field is None else "upload",
-        "target_faces": inp.target_faces, "scale": inp.scale, "up": inp.up, "forward": inp.forward,
+        "target_faces": inp.target_faces, "scale": inp.scale, "symmetry": inp.symmetry, "up": inp.up, "forward": inp.forward,
         "input_bytes": Path(inp.mesh_path).stat().st_size if inp.mesh_path else len(inp.mesh), "field_uploaded": inp.field is not None,
     }

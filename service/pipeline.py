@@ -48,6 +48,8 @@ class JobInput:
     #: the mesh's up and facing directions for the learned field (None: estimated)
     up: list[float] | None = None
     forward: list[float] | None = None
+    #: mirror symmetry of the quad mesh (core.mesh.mirror_plane.SYMMETRY_MODES)
+    symmetry: str = "auto"
     mesh_path: str | None = None  # the upload's file, written by the API (then ``mesh`` is empty)
     #: where the validated input mesh is written as soon as it is loaded (the viewer shows it while the job runs)
     input_path: str | None = None
@@ -166,13 +168,14 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     uploaded = given_field(mesh, inp)
     if uploaded is None and inp.method in NETWORK_METHODS and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
         raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
-    quad_request = QuadRequest(inp.scale, inp.target_faces, inp.time_limit) if inp.quadrangulate else None
+    quad_request = QuadRequest(inp.scale, inp.target_faces, inp.time_limit, symmetry=inp.symmetry) if inp.quadrangulate else None
     out = pipeline.run(mesh, FieldRequest(inp.method, inp.checkpoint, up=inp.up, forward=inp.forward), quad_request,
                        given_field=uploaded, progress=progress)
     report = {"input": mesh.report, "field_source": "upload" if uploaded is not None else out.field.provenance["method"]}
     if uploaded is None:
         report["field"] = _jsonable(out.field.provenance)
     if out.quads is not None:
+        report["symmetry"] = _jsonable(out.report["symmetry"])
         report["quadrangulation"] = _jsonable(out.report)
     timings = {"load": load_seconds, **out.timings}
     field_json = out.field.to_json() if inp.keep_field else None

@@ -78,6 +78,8 @@ def quadmesh(
         "X-Quadfield-Hausdorff": str((quality.get("hausdorff") or {}).get("two_sided", "")),
         "X-Quadfield-Field-Method": str(report.get("field_source", "")),
     }
+    plane = (report.get("symmetry") or {}).get("plane")
+    headers["X-Quadfield-Symmetry"] = "plane " + " ".join(f"{x:.6g}" for x in plane["normal"]) + f" {plane['offset']:.6g}" if plane else "none"
     fallback = (report.get("field") or {}).get("fallback")
     if fallback:
         headers["X-Quadfield-Fallback"] = fallback

@@ -5,6 +5,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+from core.mesh.mirror_plane import SYMMETRY_RESIDUAL
+
 JobStatusName = Literal["queued", "running", "succeeded", "failed"]
 
 
@@ -104,6 +106,24 @@ class QualityReport(BaseModel):
     hausdorff: Hausdorff | None = None
     corner_angle_deviation_deg: Distribution | None = None
     aspect_ratio: Distribution | None = Field(None, description="per quad: the longer mean side over the shorter")
+    symmetry: QualitySymmetry | None = None
+
+
+class MirrorPlane(BaseModel):
+    """The plane normal·x = offset (normal a unit vector, in the mesh's units)."""
+
+    normal: list[float]
+    offset: float
+
+
+class QualitySymmetry(BaseModel):
+    """How mirror-symmetric the quad mesh is (core.quality.symmetry)."""
+
+    plane: MirrorPlane | None = Field(description="the plane enforced, or null (symmetry=none, or no symmetry found)")
+    residual: float | None = Field(description="the input's mean distance from its own mirror image, in RMS radii of the surface")
+    mirrored_vertex_fraction: float | None = Field(description="share of vertices with a vertex at their mirror image "
+                                                   "(within 1 % of the median edge length)")
+    matching_valence_fraction: float | None = Field(description="share of vertices whose mirror partner has their valence")
 
 
 class InputReport(BaseModel):
@@ -142,10 +162,22 @@ class FieldProvenance(BaseModel):
     fallback: str | None = Field(None, description="why auto used the curvature field, when it did")
 
 
+class SymmetryOutcome(BaseModel):
+    """What the symmetry stage found and did (core.pipeline.SymmetryOutcome)."""
+
+    requested: str = Field(description="auto, x, y, z or none")
+    plane: MirrorPlane | None = Field(description="the plane the quad mesh is mirror-symmetric in, or null")
+    residual: float | None = Field(description="the input's mean distance from its mirror image in the plane tried, in RMS radii; "
+                                   f"auto enforces a plane up to {SYMMETRY_RESIDUAL}")
+    enforced: bool
+    reason: str | None = Field(description="why no plane was enforced, when none was")
+
+
 class JobReport(BaseModel):
     input: InputReport
     field_source: str = Field(description="the method that computed the field, or upload")
     field: FieldProvenance | None = Field(None, description="how the field was made (not for an uploaded field)")
+    symmetry: SymmetryOutcome | None = Field(None, description="for a quad mesh: its mirror symmetry")
     quadrangulation: dict[str, Any] | None = Field(None, description="the quadrangulator's diagnostics per stage (for "
                                                    "people and tuning; its keys are not part of the API's contract)")
 
@@ -153,7 +185,7 @@ class JobReport(BaseModel):
 class Job(BaseModel):
     id: str
     status: JobStatusName
-    stage: str | None = Field(None, description="queued, load, field, quadrangulate, quality or done")
+    stage: str | None = Field(None, description="queued, load, field, symmetry, quadrangulate, quality or done")
     progress: float = Field(0.0, ge=0.0, le=1.0)
     created: float
     started: float | None = None

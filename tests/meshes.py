@@ -74,3 +74,18 @@ def sphere(subdivisions: int = 3):
 
     s = trimesh.creation.icosphere(subdivisions=subdivisions)
     return np.asarray(s.vertices, float), np.asarray(s.faces, np.int64)
+
+
+def mirror_blob(subdivisions: int = 4, lopsided: float = 0.0, remesh_faces: int | None = 4000):
+    """A closed egg with a nose (at +z, high on +y) whose only mirror plane is x = 0, remeshed so that its
+    triangles are not themselves symmetric; ``lopsided`` > 0 adds a bump on the +x side only."""
+    from core.mesh.remesh import isotropic_remesh
+
+    V, F = sphere(subdivisions)
+    V = V * np.array([1.0, 1.6, 0.8])
+    V[:, 2] += 0.5 * np.exp(-((V[:, 0] / 0.35) ** 2 + ((V[:, 1] - 0.6) / 0.4) ** 2)) * (V[:, 2] > 0)
+    if lopsided:
+        V[:, 0] += lopsided * np.exp(-(((V[:, 0] - 1.0) / 0.4) ** 2 + (V[:, 1] / 0.5) ** 2))
+    if remesh_faces:
+        V, F = isotropic_remesh(V, F, remesh_faces)
+    return np.asarray(V, float), np.asarray(F, np.int64)

@@ -151,9 +151,11 @@ def test_face_frames_take_the_nearest_input_triangles_frame(addon):
 
 def test_job_params_carry_blenders_axes_and_refuse_what_cannot_be_asked(addon):
     params = addon.request.job_params("learned")
-    assert params == {"method": "learned", "target_faces": None, "up": (0, 0, 1), "forward": (0, -1, 0)}
+    assert params == {"method": "learned", "target_faces": None, "up": (0, 0, 1), "forward": (0, -1, 0), "symmetry": "auto"}
     assert addon.request.job_params("curvature", 500, "Y", "Z")["target_faces"] == 500
-    for bad in (("quads", 0, "Z", "-Y"), ("learned", -1, "Z", "-Y"), ("learned", 0, "Z", "-Z"), ("learned", 0, "W", "Y")):
+    assert addon.request.job_params("curvature", 0, "Z", "-Y", "x")["symmetry"] == "x"
+    for bad in (("quads", 0, "Z", "-Y"), ("learned", -1, "Z", "-Y"), ("learned", 0, "Z", "-Z"), ("learned", 0, "W", "Y"),
+                ("learned", 0, "Z", "-Y", "mirror")):
         with pytest.raises(ValueError):
             addon.request.job_params(*bad)
 

@@ -73,3 +73,18 @@ def test_errors_are_one_line_and_non_zero(torus_files, tmp_path):
 def test_every_command_has_help():
     for cmd in ["gt-field", "field", "compare-fields"]:
         assert "usage" in run(cmd, "--help").stdout
+
+
+def test_quad_symmetry_auto_reports_the_plane_and_none_does_not(tmp_path):
+    from meshes import mirror_blob
+
+    write_obj(tmp_path / "blob.obj", *mirror_blob(subdivisions=3, remesh_faces=1500))
+    out = run("quad", str(tmp_path / "blob.obj"), "-o", str(tmp_path / "sym.obj"), "--method", "curvature",
+              "--target-faces", "600", "--report", str(tmp_path / "r.json"))
+    assert "mirror-symmetric in the plane" in out.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["symmetry"]["enforced"] is True
+    out = run("quad", str(tmp_path / "blob.obj"), "-o", str(tmp_path / "none.obj"), "--method", "curvature",
+              "--target-faces", "600", "--symmetry", "none")
+    assert "mirror" not in out.stdout
+    bad = run("quad", str(tmp_path / "blob.obj"), "-o", str(tmp_path / "x.obj"), "--symmetry", "w", check=False)
+    assert bad.returncode == 2 and "--symmetry" in bad.stderr

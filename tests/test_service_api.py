@@ -283,3 +283,26 @@ def _alive(pid: int) -> bool:
             return f.read().split(") ")[1][0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_symmetry_is_reported_and_enforced_in_the_quad_mesh(client):
+    from meshes import mirror_blob
+
+    mesh = obj_bytes(*mirror_blob(subdivisions=3, remesh_faces=1500))
+    r = post_mesh(client, "/v1/jobs", mesh, query="method=curvature&target_faces=600&symmetry=auto")
+    job = wait_for_job(client.get, r.json()["id"])
+    assert job["status"] == "succeeded", job["error"]
+    assert job["params"]["symmetry"] == "auto"
+    outcome, quality = job["report"]["symmetry"], job["quality"]["symmetry"]
+    assert outcome["enforced"] and outcome["reason"] is None and abs(abs(outcome["plane"]["normal"][0]) - 1) < 1e-3
+    assert quality["mirrored_vertex_fraction"] == 1.0 and quality["matching_valence_fraction"] == 1.0
+    assert "symmetry" in job["timings"]
+    r = post_mesh(client, "/v1/quadmesh", mesh, query="method=curvature&target_faces=600&symmetry=none")
+    assert r.status_code == 200 and r.headers["x-quadfield-symmetry"] == "none"
+    r = post_mesh(client, "/v1/quadmesh", mesh, query="method=curvature&target_faces=600")
+    assert r.status_code == 200 and r.headers["x-quadfield-symmetry"].startswith("plane ")
+
+
+def test_an_unknown_symmetry_is_a_422(client):
+    r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&symmetry=mirror")
+    assert r.status_code == 422 and r.json()["error"] == "invalid_parameter", r.text

@@ -85,7 +85,7 @@ class QUADFIELD_OT_quadrangulate(bpy.types.Operator):
         """Read the settings and the evaluated mesh on the main thread; the network work is the runner's."""
         settings, prefs = context.scene.quadfield, preferences(context)
         try:
-            params = job_params(settings.method, settings.target_quads, settings.up, settings.forward)
+            params = job_params(settings.method, settings.target_quads, settings.up, settings.forward, settings.symmetry)
         except ValueError as exc:
             self.report({"ERROR"}, f"Quadfield: {exc}")
             return False

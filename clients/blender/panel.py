@@ -21,6 +21,7 @@ class QUADFIELD_PT_panel(bpy.types.Panel):
         server.prop(prefs, "api_key", text="Key")
         layout.prop(settings, "method")
         layout.prop(settings, "target_quads")
+        layout.prop(settings, "symmetry")
         axes = layout.row(align=True)
         axes.prop(settings, "up")
         axes.prop(settings, "forward")

@@ -36,6 +36,13 @@ class QuadfieldSettings(bpy.types.PropertyGroup):
     target_quads: bpy.props.IntProperty(
         name="Target quads", default=0, min=0, soft_max=100000,
         description="About how many quads to make; 0 leaves the size to the method")
+    symmetry: bpy.props.EnumProperty(
+        name="Symmetry", default="auto",
+        items=[("auto", "Auto", "Find the mesh's mirror plane and make the quads mirror-symmetric in it, when there is one"),
+               ("x", "X", "Mirror-symmetric in a plane normal to world X (Blender's left/right)"),
+               ("y", "Y", "Mirror-symmetric in a plane normal to world Y"),
+               ("z", "Z", "Mirror-symmetric in a plane normal to world Z"),
+               ("none", "None", "No mirror symmetry")])
     up: bpy.props.EnumProperty(name="Up", items=AXIS_ITEMS, default=DEFAULT_UP,
                                description="The mesh's up direction in world space (Blender: Z)")
     forward: bpy.props.EnumProperty(name="Forward", items=AXIS_ITEMS, default=DEFAULT_FORWARD,

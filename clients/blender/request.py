@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 METHODS = ("learned", "curvature")
+#: the service's symmetry modes: find the mirror plane, a world axis as the plane's normal, or none
+SYMMETRIES = ("auto", "x", "y", "z", "none")
 
 #: Blender's axis names as the service's directions (x, y, z)
 AXES: dict[str, tuple[int, int, int]] = {
@@ -14,8 +16,10 @@ AXES: dict[str, tuple[int, int, int]] = {
 DEFAULT_UP, DEFAULT_FORWARD = "Z", "-Y"
 
 
-def job_params(method: str, target_quads: int = 0, up: str = DEFAULT_UP, forward: str = DEFAULT_FORWARD) -> dict:
-    """Query parameters of ``POST /v1/jobs``: method, target_faces (none for 0: the method's own size), up, forward.
+def job_params(method: str, target_quads: int = 0, up: str = DEFAULT_UP, forward: str = DEFAULT_FORWARD,
+               symmetry: str = "auto") -> dict:
+    """Query parameters of ``POST /v1/jobs``: method, target_faces (none for 0: the method's own size), up, forward,
+    symmetry.
 
     Raises ValueError with a sentence for the user when a setting cannot make a request.
     """
@@ -27,4 +31,6 @@ def job_params(method: str, target_quads: int = 0, up: str = DEFAULT_UP, forward
         raise ValueError(f"Up and forward must be axes among {', '.join(AXES)}, not {up!r} and {forward!r}.")
     if up.lstrip("-") == forward.lstrip("-"):
         raise ValueError(f"Up ({up}) and forward ({forward}) must be different axes.")
-    return {"method": method, "target_faces": target_quads or None, "up": AXES[up], "forward": AXES[forward]}
+    if symmetry not in SYMMETRIES:
+        raise ValueError(f"Symmetry must be one of {', '.join(SYMMETRIES)}, not {symmetry!r}.")
+    return {"method": method, "target_faces": target_quads or None, "up": AXES[up], "forward": AXES[forward], "symmetry": symmetry}

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from core.mesh.mirror_plane import SYMMETRY_MODES
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("quad", help="quadrangulate a triangle mesh along a frame field (OBJ output keeps quads)")
@@ -22,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     size = p.add_mutually_exclusive_group()
     size.add_argument("--target-faces", type=int, default=None, help="about this many quads")
     size.add_argument("--scale", type=float, default=None, help="multiply the field's edge lengths by S")
+    p.add_argument("--symmetry", choices=SYMMETRY_MODES, default="auto",
+                   help="mirror symmetry of the quad mesh: auto (find the mesh's mirror plane; enforced when there is one), "
+                        "x, y or z (the plane's normal; enforced) or none (default auto)")
     p.add_argument("--time-limit", type=float, default=None, help="seconds allowed per stage")
     p.add_argument("--report", default=None, help="write the quadrangulation report (JSON) here")
     p.set_defaults(func=_cmd_quad)
@@ -44,12 +49,13 @@ def _cmd_quad(args) -> int:
     mesh = load(args.input)
     given = load_json(args.field, mesh.frames) if args.field else None
     out = run(mesh, FieldRequest(args.method or "auto", args.checkpoint, up=args.up, forward=args.forward),
-              QuadRequest(args.scale, args.target_faces, args.time_limit, quality=False), given_field=given)
+              QuadRequest(args.scale, args.target_faces, args.time_limit, quality=False, symmetry=args.symmetry), given_field=given)
     write_obj(args.output, out.vertices, out.quads)
     if args.report:
         with open(args.report, "w") as fh:
             json.dump(out.report, fh, indent=1)
     print_provenance(out.field.provenance)
+    print_symmetry(out.report["symmetry"])
     checks, sizes = out.report["checks"], out.report["sizes"]
     print(f"sizes from {sizes['from']} (scale {sizes['scale']:.3g}): {sizes['expected_quads']:.0f} quads expected")
     print(
@@ -73,6 +79,16 @@ def print_provenance(provenance: dict) -> None:
               f"(body likeness {axes['body_likeness']:.2f})")
     elif provenance.get("method"):
         print(f"field {provenance['method']}")
+
+
+def print_symmetry(symmetry: dict) -> None:
+    """The mirror plane enforced, or why none was (nothing when symmetry was not asked for)."""
+    plane = symmetry["plane"]
+    if plane:
+        n = " ".join(f"{x:.3g}" for x in plane["normal"])
+        print(f"mirror-symmetric in the plane n·x = {plane['offset']:.4g}, n = {n} (residual {symmetry['residual']:.4f})")
+    elif symmetry["requested"] != "none":
+        print(symmetry["reason"])
 
 
 def _read_quads(path: str, group: str | None = None):

@@ -6,6 +6,12 @@ boundary faces to it, so the half's quads meet the plane in a row of edges. Thos
 put exactly on the plane and shared by the mirror image (each quad reflected, its corners reversed to
 keep the orientation), so every vertex has its mirror image among the vertices and every quad its
 mirror quad; a vertex on the plane is its own image, with twice its valence in the half.
+
+Near the plane the half's frames are turned onto the plane's trace over a band of one to two quad edges
+(:func:`aligned_near_plane`), so that no cone sits a fraction of an edge from the plane. Where the
+half's quads still stop short of the plane (a triangle folded by the map next to a cone leaves a gap),
+the half is quadrangulated again at a slightly other size; if every try leaves a gap, the hole it makes
+between the halves is filled with quads, and those few quads are the only ones without a mirror image.
 """
 from __future__ import annotations
 
@@ -15,28 +21,41 @@ import numpy as np
 
 from core.errors import MeshError
 from core.fields.frame_field import FrameField
+from core.fields.frame_matrices import frame_matrices
 from core.fields.mirror import restricted
 from core.mesh.halve import cut_at_plane, median_edge_length
 from core.mesh.mirror_plane import MirrorPlane
 from core.mesh.quadmesh import boundary_vertices, irregular_vertices, topology_report
 from core.mesh.trimesh import TriMesh
 from core.quadrangulate import QuadResult, quadrangulate
+from core.quadrangulate.jacobian import global_scale, line_offsets
 
 #: boundary vertices of the half this close to the plane (share of the median quad edge) are welded
 WELD_EDGE_SHARE = 0.25
+#: size factors of the half's quadrangulation, tried in turn while its quads stop short of the plane
+#: somewhere (a triangle folded by the map next to the cut leaves a notch; a slightly other size does not)
+RETRY_SIZE_FACTORS = (1.0, 1.02, 0.98)
+#: the half's frames are turned onto the plane's trace (the nearer of u, v along it) fully within ALIGN_INNER
+#: quad edges of the plane, and by a share falling to nothing at ALIGN_OUTER edges: the snap of the
+#: boundary faces alone leaves cones a fraction of an edge from the plane, which no quad layout with the
+#: plane on an iso-line can place; in the band they are pushed at least an edge away
+ALIGN_INNER, ALIGN_OUTER = 1.0, 2.0
+#: the half's boundary off the plane must be the input's own, within this many quad edges (where an input
+#: boundary meets the plane, the half has a corner that its quads may round off)
+INPUT_BOUNDARY_EDGES = 3.0
 
 
 def mirror_weld(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> tuple[np.ndarray, np.ndarray, int]:
     """The half quad mesh and its mirror image, sharing the half's boundary vertices on the plane.
 
-    Inputs: vertices (k,3), quads (q,4) of the half. Outputs: vertices (k',3), quads (2q,4), and
-    the number of welded vertices. MeshError('symmetry_failed') when the halves do not join into a
+    Inputs: vertices (k,3), quads (q,4) of the half. Outputs: vertices (k',3), quads (2q,4), and the
+    number of welded vertices. MeshError('symmetry_failed') when the halves do not join into a
     manifold, consistently oriented mesh along the plane.
     """
     V = np.array(vertices, np.float64)
     Q = np.asarray(quads, np.int64)
     d = plane.signed_distance(V)
-    on_plane = boundary_vertices(Q, len(V)) & (np.abs(d) <= WELD_EDGE_SHARE * median_edge_length(V, Q))
+    on_plane = _on_plane(V, Q, plane)
     V[on_plane] -= d[on_plane, None] * plane.normal
     image = np.arange(len(V))
     off = np.nonzero(~on_plane)[0]
@@ -49,6 +68,25 @@ def mirror_weld(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> 
         raise MeshError("symmetry_failed", "The half's quads do not meet the mirror plane in a row of edges, so the two halves "
                                            "cannot be welded into one mesh.")
     return vertices_out, quads_out, int(on_plane.sum())
+
+
+def stops_short(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane, input_boundary: np.ndarray) -> bool:
+    """Whether the half's quads leave a gap to the plane somewhere: a boundary vertex that is neither on the
+    plane nor within INPUT_BOUNDARY_EDGES quad edges of the input's own boundary points (b,3)."""
+    V, Q = np.asarray(vertices, np.float64), np.asarray(quads, np.int64)
+    loose = boundary_vertices(Q, len(V)) & ~_on_plane(V, Q, plane)
+    if not loose.any():
+        return False
+    if len(input_boundary) == 0:
+        return True
+    from scipy.spatial import cKDTree
+
+    return bool((cKDTree(input_boundary).query(V[loose])[0] > INPUT_BOUNDARY_EDGES * median_edge_length(V, Q)).any())
+
+
+def _on_plane(V: np.ndarray, Q: np.ndarray, plane: MirrorPlane) -> np.ndarray:
+    """(k,) the boundary vertices within WELD_EDGE_SHARE quad edges of the plane."""
+    return boundary_vertices(Q, len(V)) & (np.abs(plane.signed_distance(V)) <= WELD_EDGE_SHARE * median_edge_length(V, Q))
 
 
 def quadrangulate_symmetric(
@@ -67,10 +105,18 @@ def quadrangulate_symmetric(
     and a ``mirror`` entry.
     """
     half = cut_at_plane(mesh, plane)
-    result = quadrangulate(half.mesh, restricted(field, half), scale=scale,
-                           target_faces=None if target_faces is None else max(1, (target_faces + 1) // 2), time_limit=time_limit)
+    half_field = aligned_near_plane(half.mesh, restricted(field, half), plane, scale, target_faces)
+    input_boundary = _boundary_points(mesh)
+    for attempts, factor in enumerate(RETRY_SIZE_FACTORS, start=1):  # noqa: B007 (the count is reported)
+        result = quadrangulate(half.mesh, half_field, **_sizes(scale, target_faces, factor), time_limit=time_limit)
+        gap = stops_short(result.vertices, result.quads, plane, input_boundary)
+        if not gap:
+            break
     t = time.perf_counter()
     vertices, quads, welded = mirror_weld(result.vertices, result.quads, plane)
+    holes = None
+    if gap:
+        vertices, quads, holes = _with_gaps_filled(mesh, vertices, quads)
     report = dict(result.report)
     irregular = irregular_vertices(quads, len(vertices))
     report.update(
@@ -83,9 +129,65 @@ def quadrangulate_symmetric(
                "quads": int(len(quads))},
         checks={**report["checks"], **topology_report(quads, len(vertices))},
         timings={**report["timings"], "mirror": round(time.perf_counter() - t, 4)},
-        mirror={"half_faces": int(half.mesh.num_faces), "half_quads": int(len(result.quads)), "welded_vertices": welded},
+        mirror={"half_faces": int(half.mesh.num_faces), "half_quads": int(len(result.quads)), "welded_vertices": welded,
+                "attempts": attempts, "gaps_filled": 0 if holes is None else holes["holes_filled"]},
     )
     return QuadResult(vertices, quads, report)
+
+
+def aligned_near_plane(mesh: TriMesh, field: FrameField, plane: MirrorPlane, scale: float | None,
+                       target_faces: int | None) -> FrameField:
+    """``field`` with the frames near ``plane`` turned onto the plane's trace in their faces.
+
+    Inputs: the half ``mesh`` (m faces), its ``field``, the plane, and the sizes (as for the whole mesh:
+    ``target_faces`` counts both halves). Outputs: a FrameField on the same faces. Each face's turn is
+    the angle from the plane's trace to the nearer of its u, v (as lines), times a weight that is 1 within
+    ALIGN_INNER local quad edges of the plane and falls linearly to 0 at ALIGN_OUTER.
+    """
+    frames = mesh.frames
+    A, _ = frame_matrices(field.local_u, field.local_v)
+    half_target = None if target_faces is None else max(1, (target_faces + 1) // 2)
+    edge = np.sqrt(np.abs(np.linalg.det(A))) * global_scale(A, frames.area, half_target, scale)
+    reach = np.abs(plane.signed_distance(frames.p)) / np.maximum(edge, 1e-300)
+    weight = np.clip((ALIGN_OUTER - reach) / (ALIGN_OUTER - ALIGN_INNER), 0.0, 1.0)
+    trace = np.cross(frames.n, plane.normal)  # the plane's intersection line with each face's plane
+    band = np.nonzero((weight > 0) & (np.linalg.norm(trace, axis=1) > 0.1))[0]
+    angle = -weight[band] * line_offsets(A, band, frames.take(band).to_local(trace[band]))
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    turn = lambda a: np.concatenate([c * a[:, :1] - s * a[:, 1:], s * a[:, :1] + c * a[:, 1:]], axis=1)  # noqa: E731
+    local_u, local_v = field.local_u.copy(), field.local_v.copy()
+    local_u[band], local_v[band] = turn(local_u[band]), turn(local_v[band])
+    return FrameField(frames, local_u, local_v, provenance=dict(field.provenance))
+
+
+def _with_gaps_filled(mesh: TriMesh, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The welded mesh with the holes its gaps at the plane left filled by quads (core.quadrangulate.holes);
+    the filled quads are the only ones without a mirror image. MeshError('symmetry_failed') when a hole stays."""
+    from core.quadrangulate.holes import fill_holes
+
+    filled_v, filled_q, holes = fill_holes(mesh.vertices, mesh.faces, vertices, quads)
+    topo = topology_report(filled_q, len(filled_v))
+    if holes["holes_left"] or not (topo["manifold_edges"] and topo["consistently_oriented"]):
+        raise MeshError("symmetry_failed", "The half's quads stop short of the mirror plane, and the hole that leaves "
+                                           "between the two halves could not be closed.")
+    return filled_v, filled_q, holes
+
+
+def _sizes(scale: float | None, target_faces: int | None, factor: float) -> dict:
+    """The half's size arguments: half the target count, or the scale, each times ``factor``."""
+    if target_faces is not None:
+        return {"scale": None, "target_faces": max(1, round(0.5 * target_faces * factor))}
+    if scale is None and factor == 1.0:
+        return {"scale": None, "target_faces": None}
+    return {"scale": (1.0 if scale is None else scale) * factor, "target_faces": None}
+
+
+def _boundary_points(mesh: TriMesh, per_edge: int = 8) -> np.ndarray:
+    """(b,3) points along the input's boundary edges (none for a closed mesh)."""
+    edges = mesh.topology.edges[mesh.topology.boundary_edges]
+    t = np.linspace(0.0, 1.0, per_edge)[None, :, None]
+    a, b = mesh.vertices[edges[:, 0]][:, None], mesh.vertices[edges[:, 1]][:, None]
+    return (a + t * (b - a)).reshape(-1, 3)
 
 
 def _mirrored_singularities(mesh: TriMesh, records: list[dict], plane: MirrorPlane) -> list[dict]:

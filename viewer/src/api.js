@@ -31,12 +31,13 @@ async function request(url, options = {}) {
 }
 
 /** POST /v1/jobs with the mesh file; returns {id, status, links}. */
-export async function submitJob(file, { method, targetFaces } = {}) {
+export async function submitJob(file, { method, targetFaces, symmetry } = {}) {
   const form = new FormData();
   form.append("file", file, file.name);
   const query = new URLSearchParams();
   if (method) query.set("method", method);
   if (targetFaces) query.set("target_faces", String(targetFaces));
+  if (symmetry) query.set("symmetry", symmetry);
   const response = await request(`/v1/jobs?${query}`, { method: "POST", body: form });
   return response.json();
 }

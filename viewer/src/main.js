@@ -78,7 +78,11 @@ window.addEventListener("drop", (e) => e.preventDefault());
 $("upload-form").addEventListener("submit", async (e) => {
   e.preventDefault();
   if (!file) return;
-  await runJob(file, { method: $("method").value, targetFaces: parseInt($("target-faces").value, 10) || null });
+  await runJob(file, {
+    method: $("method").value,
+    targetFaces: parseInt($("target-faces").value, 10) || null,
+    symmetry: $("symmetry").value,
+  });
 });
 
 async function runJob(meshFile, options) {
@@ -171,6 +175,15 @@ function row(label, value, id) {
 }
 
 /** "load 1.2 s, quadrangulate 20 s (extract 18 s, ...), total 22 s": stages, their sub-steps ("stage.step"), the sum. */
+/** The mirror plane enforced (its normal) and the share of mirrored vertices, or why there is none. */
+function symmetryText(outcome, quality) {
+  if (!outcome) return "–";
+  if (!outcome.plane) return outcome.requested === "none" ? "none" : "none found";
+  const n = outcome.plane.normal.map((x) => fmt(x, 2)).join(", ");
+  const mirrored = quality?.mirrored_vertex_fraction;
+  return `plane normal (${n})${mirrored == null ? "" : `, ${(100 * mirrored).toFixed(1)} % of vertices mirrored`}`;
+}
+
 function timingText(timings) {
   const stages = Object.entries(timings).filter(([k]) => !k.includes("."));
   const total = stages.reduce((sum, [, s]) => sum + s, 0);
@@ -203,6 +216,7 @@ function showReport(j) {
     row("Corner angle |θ−90°|", angle ? `mean ${fmt(angle.mean, 1)}°, p90 ${fmt(angle.p90, 1)}°` : "–"),
     row("Aspect ratio", aspect ? `mean ${fmt(aspect.mean, 2)}, p90 ${fmt(aspect.p90, 2)}` : "–"),
     row("Field", `${j.report?.field_source || j.params?.method || "–"}`),
+    row("Symmetry", symmetryText(j.report?.symmetry, q.symmetry), "report-symmetry"),
   );
   if (input) body.append(row("Input triangles", fmt(input.faces)));
   body.append(row("Timings", timingText(j.timings || {}), "report-timings"));

@@ -1,0 +1,161 @@
+"""Mirror symmetry: the plane found, the half cut at it, the mirror-averaged field and the exactly symmetric quads."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from meshes import mirror_blob
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from core.errors import MeshError
+from core.fields.frame_field import FrameField
+from core.fields.mirror import mirror_averaged
+from core.mesh import TriMesh
+from core.mesh.halve import cut_at_plane
+from core.mesh.mirror_plane import SYMMETRY_RESIDUAL, MirrorPlane, find_mirror_plane
+from core.mesh.quadmesh import topology_report, valences
+from core.pipeline import FieldRequest, QuadRequest, run
+
+TURN = Rotation.from_euler("xyz", [25.0, -40.0, 70.0], degrees=True).as_matrix()
+SHIFT = np.array([0.3, -1.2, 2.0])
+
+
+@pytest.fixture(scope="module")
+def blob() -> TriMesh:
+    """The blob turned and moved, so its plane is neither through the origin nor along an axis."""
+    V, F = mirror_blob()
+    return TriMesh(V @ TURN.T + SHIFT, F)
+
+
+@pytest.fixture(scope="module")
+def lopsided() -> TriMesh:
+    return TriMesh(*mirror_blob(lopsided=0.5))
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(min(1.0, abs(float(a @ b)) / np.linalg.norm(a) / np.linalg.norm(b)))))
+
+
+def test_auto_finds_the_one_mirror_plane_of_a_turned_moved_mesh(blob):
+    fit = find_mirror_plane(blob)
+    assert fit.symmetric and fit.residual < SYMMETRY_RESIDUAL
+    assert _angle_deg(fit.plane.normal, TURN[:, 0]) < 0.5
+    # the plane passes through the turned origin (the blob's plane is x = 0 before the move)
+    assert abs(fit.plane.signed_distance(SHIFT[None])[0]) < 0.01
+
+
+def test_an_asymmetric_mesh_has_no_plane_under_auto_but_gets_the_axis_it_is_given(lopsided):
+    fit = find_mirror_plane(lopsided)
+    assert not fit.symmetric and fit.plane is None and fit.residual > SYMMETRY_RESIDUAL
+    given = find_mirror_plane(lopsided, "y")
+    assert given.symmetric and np.allclose(np.abs(given.plane.normal), [0, 1, 0])
+    with pytest.raises(MeshError) as err:
+        find_mirror_plane(lopsided, "w")
+    assert err.value.code == "invalid_parameter"
+
+
+def test_the_half_is_cut_exactly_along_the_plane(blob):
+    plane = find_mirror_plane(blob).plane
+    half = cut_at_plane(blob, plane)
+    V, F = half.mesh.vertices, half.mesh.faces
+    assert (plane.signed_distance(V) >= -1e-9).all()
+    topo = topology_report(F, len(V))  # triangles work as 3-gons here
+    assert topo["manifold_edges"] and topo["consistently_oriented"] and not topo["closed"]
+    boundary = half.mesh.boundary_vertices
+    assert np.abs(plane.signed_distance(V[boundary])).max() < 1e-9
+    assert abs(half.mesh.frames.area.sum() - 0.5 * blob.frames.area.sum()) < 0.02 * blob.frames.area.sum()
+    # each face lies in the plane of the face it was cut from (but for the faces at vertices snapped onto the plane)
+    alignment = np.abs((half.mesh.frames.n * blob.frames.n[half.parent_face]).sum(1))
+    assert np.median(alignment) > 1 - 1e-12 and alignment.min() > 0.99
+
+
+def test_the_mirror_averaged_field_is_mirror_consistent_and_keeps_a_symmetric_field():
+    V, F = mirror_blob(remesh_faces=None)  # an icosphere's triangles are themselves mirror-symmetric in x = 0
+    mesh = TriMesh(V, F)
+    plane = MirrorPlane(np.array([1.0, 0.0, 0.0]), 0.0)
+    rng = np.random.default_rng(0)
+    world = rng.normal(size=(mesh.num_faces, 3))
+    raw = FrameField.from_world(mesh.frames, world, np.cross(mesh.frames.n, world) * 1.3)
+    avg = mirror_averaged(mesh, raw, plane)
+    partner = cKDTree(mesh.frames.p).query(plane.reflect(mesh.frames.p))[1]
+    # the average at f and at its partner are mirror images, up to the frame's symmetries
+    mu, mv = plane.reflect_vectors(avg.u[partner]), plane.reflect_vectors(avg.v[partner])
+    u, v = avg.u, avg.v
+    same = lambda a, b: np.abs((a * b).sum(1)) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)  # noqa: E731
+    matched = np.maximum(np.minimum(same(u, mu), same(v, mv)), np.minimum(same(u, mv), same(v, mu)))
+    assert np.quantile(matched, 0.99) > 1 - 1e-9 and matched.min() > 0.999
+    again = mirror_averaged(mesh, avg, plane)
+    assert np.allclose(np.abs((again.u * avg.u).sum(1)) / np.linalg.norm(avg.u, axis=1) ** 2, 1.0, atol=1e-6)
+
+
+def _partners(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> tuple[float, float]:
+    edge = np.median(np.linalg.norm(vertices[quads] - vertices[np.roll(quads, -1, axis=1)], axis=2))
+    distance, partner = cKDTree(vertices).query(plane.reflect(vertices))
+    ok = distance <= 0.01 * edge
+    val = valences(quads, len(vertices))
+    return float(ok.mean()), float((ok & (val[partner] == val)).mean())
+
+
+def test_auto_symmetry_gives_an_exactly_mirrored_closed_quad_mesh(blob):
+    out = run(blob, FieldRequest("curvature"), QuadRequest(target_faces=1500, symmetry="auto"))
+    sym = out.report["symmetry"]
+    assert sym["enforced"] and sym["requested"] == "auto" and sym["reason"] is None
+    plane = MirrorPlane(np.asarray(sym["plane"]["normal"]), sym["plane"]["offset"])
+    assert _partners(out.vertices, out.quads, plane) == (1.0, 1.0)
+    topo = out.quality["topology"]
+    assert topo["closed"] and topo["manifold_edges"] and topo["consistently_oriented"] and topo["components"] == 1
+    assert out.quality["symmetry"]["mirrored_vertex_fraction"] == 1.0
+    assert out.quality["symmetry"]["matching_valence_fraction"] == 1.0
+    assert 1000 <= len(out.quads) <= 2000 and len(out.quads) % 2 == 0
+    assert out.report["faces"] == len(out.quads) and out.report["mirror"]["half_quads"] * 2 == len(out.quads)
+    assert out.quality["hausdorff"]["two_sided"] < 0.02
+    assert out.field.provenance.get("mirror_averaged") is True
+
+
+def test_no_symmetry_found_gives_the_same_quads_as_none(lopsided):
+    auto = run(lopsided, FieldRequest("curvature"), QuadRequest(target_faces=800, symmetry="auto"))
+    none = run(lopsided, FieldRequest("curvature"), QuadRequest(target_faces=800, symmetry="none"))
+    assert not auto.report["symmetry"]["enforced"] and auto.report["symmetry"]["reason"].startswith("no symmetry")
+    assert auto.quality["symmetry"]["plane"] is None and auto.quality["symmetry"]["mirrored_vertex_fraction"] is None
+    assert np.array_equal(auto.vertices, none.vertices) and np.array_equal(auto.quads, none.quads)
+
+
+def test_an_unknown_symmetry_is_an_invalid_parameter(blob):
+    with pytest.raises(MeshError) as err:
+        run(blob, FieldRequest("curvature"), QuadRequest(symmetry="mirror"))
+    assert err.value.code == "invalid_parameter"
+
+
+def test_an_open_mesh_keeps_its_own_boundary_and_is_mirrored():
+    V, F = mirror_blob()
+    keep = V[F].mean(axis=1)[:, 1] > -1.0  # the bottom cut off: a boundary loop across the plane
+    used, F = np.unique(F[keep], return_inverse=True)
+    mesh = TriMesh(V[used], F.reshape(-1, 3))
+    out = run(mesh, FieldRequest("curvature"), QuadRequest(target_faces=1200, symmetry="auto"))
+    assert out.report["symmetry"]["enforced"], out.report["symmetry"]
+    topo = out.quality["topology"]
+    assert topo["manifold_edges"] and topo["consistently_oriented"] and not topo["closed"] and topo["components"] == 1
+    assert out.quality["symmetry"]["mirrored_vertex_fraction"] == 1.0
+
+
+def test_a_half_that_stops_short_of_the_plane_is_detected_and_its_hole_filled(blob):
+    from core.fields.mirror import restricted
+    from core.pipeline import compute_field
+    from core.quadrangulate import quadrangulate
+    from core.quadrangulate.symmetric import _with_gaps_filled, mirror_weld, stops_short
+
+    plane = find_mirror_plane(blob).plane
+    half = cut_at_plane(blob, plane)
+    result = quadrangulate(half.mesh, restricted(compute_field(blob, FieldRequest("curvature")), half), target_faces=500)
+    none = np.zeros((0, 3))
+    assert not stops_short(result.vertices, result.quads, plane, none)
+    V, Q, welded = mirror_weld(result.vertices, result.quads, plane)
+    assert welded > 0 and len(Q) == 2 * len(result.quads) and topology_report(Q, len(V))["closed"]
+    # without the quads at one welded vertex, the half stops short of the plane there
+    at_plane = np.nonzero(np.abs(plane.signed_distance(result.vertices)) < 1e-9)[0][0]
+    notched = result.quads[~(result.quads == at_plane).any(axis=1)]
+    assert stops_short(result.vertices, notched, plane, none)
+    V, Q, _ = mirror_weld(result.vertices, notched, plane)
+    assert not topology_report(Q, len(V))["closed"]
+    V, Q, holes = _with_gaps_filled(blob, V, Q)
+    assert holes["holes_filled"] == 1 and topology_report(Q, len(V))["closed"]
