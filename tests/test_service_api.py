@@ -297,12 +297,13 @@ def test_symmetry_is_reported_and_enforced_in_the_quad_mesh(client):
     assert outcome["enforced"] and outcome["reason"] is None and abs(abs(outcome["plane"]["normal"][0]) - 1) < 1e-3
     assert quality["mirrored_vertex_fraction"] == 1.0 and quality["matching_valence_fraction"] == 1.0
     assert "symmetry" in job["timings"]
-    r = post_mesh(client, "/v1/quadmesh", mesh, query="method=curvature&target_faces=600&symmetry=none")
+    small = obj_bytes(*mirror_blob(subdivisions=3, remesh_faces=800))  # under these tests' sync limit of 1000 faces
+    r = post_mesh(client, "/v1/quadmesh", small, query="method=curvature&target_faces=300&symmetry=none")
     assert r.status_code == 200 and r.headers["x-quadfield-symmetry"] == "none"
-    r = post_mesh(client, "/v1/quadmesh", mesh, query="method=curvature&target_faces=600")
-    assert r.status_code == 200 and r.headers["x-quadfield-symmetry"].startswith("plane ")
+    r = post_mesh(client, "/v1/quadmesh", small, query="method=curvature&target_faces=300")
+    assert r.status_code == 200 and r.headers["x-quadfield-symmetry"].startswith("plane "), r.headers
 
 
 def test_an_unknown_symmetry_is_a_422(client):
     r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&symmetry=mirror")
-    assert r.status_code == 422 and r.json()["error"] == "invalid_parameter", r.text
+    assert r.status_code == 422 and r.json()["error"] == "invalid_request" and "symmetry" in r.json()["detail"], r.text

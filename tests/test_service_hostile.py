@@ -249,6 +249,8 @@ def test_every_code_the_service_can_send_is_in_the_registry():
     """Codes raised in service/ and on the pipeline's path through core/ (CLI- and training-only ones excepted)."""
     cli_only = {"checkpoint_not_found", "invalid_checkpoint", "not_quads", "empty_result", "bad_shape", "bad_uv",
                 "not_finite", "not_oriented", "not_found", "bad_sample", "dataset_mismatch", "makehuman_missing", "makehuman_invalid"}
+    # caught by core.pipeline, which then makes the asymmetric quad mesh: never sent
+    internal = {"symmetry_failed", "no_symmetric_half"}
     raised = set()
     for path in [*(REPO / "service").glob("*.py"), *(REPO / "core").rglob("*.py")]:
         source = path.read_text()
@@ -256,7 +258,7 @@ def test_every_code_the_service_can_send_is_in_the_registry():
         raised |= set(re.findall(r'ApiError\(\s*\d{3},\s*"([a-z_]+)"', source))
         raised |= set(re.findall(r'code="([a-z_]+)"', source))
         raised |= set(re.findall(r'send_error\(\s*send,\s*\d{3},\s*"([a-z_]+)"', source))
-    assert raised - cli_only - set(ERROR_CODES) == set()
+    assert raised - cli_only - internal - set(ERROR_CODES) == set()
 
 
 def test_one_worker_pool_serves_synchronous_requests_and_jobs(client):

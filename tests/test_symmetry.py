@@ -159,3 +159,15 @@ def test_a_half_that_stops_short_of_the_plane_is_detected_and_its_hole_filled(bl
     assert not topology_report(Q, len(V))["closed"]
     V, Q, holes = _with_gaps_filled(blob, V, Q)
     assert holes["holes_filled"] == 1 and topology_report(Q, len(V))["closed"]
+
+
+def test_halves_that_cannot_be_welded_give_the_asymmetric_quads_and_say_why(blob, monkeypatch):
+    import core.quadrangulate.symmetric as symmetric
+
+    def refuse(*args, **kwargs):
+        raise MeshError("symmetry_failed", "The halves could not be welded.")
+
+    monkeypatch.setattr(symmetric, "mirror_weld", refuse)
+    out = run(blob, FieldRequest("curvature"), QuadRequest(target_faces=800, symmetry="auto"))
+    assert not out.report["symmetry"]["enforced"] and "could not be welded" in out.report["symmetry"]["reason"]
+    assert out.quality["topology"]["closed"] and out.quality["symmetry"]["plane"] is None
