@@ -43,7 +43,8 @@ def in_process(mesh_path: Path, field_path: Path) -> int:
 
 
 def cli(mesh_path: Path, field_path: Path, out: Path) -> None:
-    subprocess.run([QUADFIELD, "quad", str(mesh_path), "--field", str(field_path), "-o", str(out)], check=True, capture_output=True)
+    subprocess.run([QUADFIELD, "quad", str(mesh_path), "--field", str(field_path), "-o", str(out), "--symmetry", "none"],
+                   check=True, capture_output=True)
 
 
 def main() -> None:

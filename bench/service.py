@@ -6,12 +6,14 @@ Starts a real ``quadfield serve --workers 2`` on 127.0.0.1 (random free port, it
 QUADFIELD_DATA_DIR, the repository's checkpoint, synchronous limits raised to 200 000 faces and
 300 s, every other QUADFIELD_* variable of the caller dropped so the defaults apply). For each
 MakeHuman body size it times, on the client's wall clock, the round trip of the synchronous
-``POST /v1/quadmesh?method=learned`` and ``?method=curvature`` (one untimed warm-up request, then
+``POST /v1/quadmesh?method=learned`` (with the default symmetry=auto, which quadrangulates one half of the
+mirror-symmetric body and mirrors it, and with symmetry=none, the same work as Instant Meshes) and
+``?method=curvature`` (one untimed warm-up request, then
 the median of the timed runs), runs the same request once as a job to read its stage timings
 (the round trip minus their sum is the HTTP, queue and export overhead), and times Instant Meshes
 (pynanoinstantmeshes, in this process, warm) on the same mesh for as many quads. It prints the
 rows as it goes, the growth of the learned request per n ln n, and a final markdown table. Last, a
-learned job on a body of ``--memory-faces`` triangles gives the peak memory of its worker process
+learned job (symmetry=none) on a body of ``--memory-faces`` triangles gives the peak memory of its worker process
 (VmHWM from /proc, read every 20 ms while it runs; the server shows worker PIDs for this). The
 server is stopped however the run ends.
 """
@@ -40,7 +42,9 @@ from core.mesh.quadmesh import write_obj  # noqa: E402
 from training.expert_body import body_triangles  # noqa: E402
 
 CHECKPOINT = REPO / "models" / "default.pt"
-METHODS = ("learned", "curvature")
+#: (method, symmetry) of the timed requests: the defaults (symmetry auto: the body is mirror-symmetric, so one half
+#: is quadrangulated and mirrored), the learned request without symmetry (the same work as Instant Meshes), curvature
+REQUESTS = (("learned", "auto"), ("learned", "none"), ("curvature", "auto"))
 DEFAULT_SIZES = (10000, 40000, 160000)
 #: sizes above this get ``--large-repeats`` timed runs instead of ``--repeats`` (keeps the default run short)
 LARGE_SIZE = 100_000
@@ -54,7 +58,7 @@ DEFAULT_MEMORY_FACES = 200_000
 #: the issue's bound on one worker's peak memory at DEFAULT_MEMORY_FACES, 1 GiB
 MEMORY_GOAL_MIB = 1024
 #: the job's top-level stages (service/pipeline.py and core/pipeline.py); ``quadrangulate.*`` are inside ``quadrangulate``
-STAGES = ("load", "field", "quadrangulate", "quality")
+STAGES = ("load", "field", "symmetry", "quadrangulate", "quality")
 
 
 @dataclass
@@ -76,6 +80,7 @@ class Row:
 
     body: Body
     method: str
+    symmetry: str
     runs: int
     ours_s: float
     quads: int
@@ -107,32 +112,32 @@ def speed_server(root: Path) -> Server:
 # --------------------------------------------------------------------------- requests
 
 
-def post_quadmesh(client: httpx.Client, path: str, body: Body, method: str) -> httpx.Response:
-    """POST the body's OBJ to ``path`` (``/v1/quadmesh`` or ``/v1/jobs``) with ``method``; raises on an error status."""
-    response = client.post(path, params={"method": method}, files={"file": ("body.obj", body.obj, "text/plain")})
+def post_quadmesh(client: httpx.Client, path: str, body: Body, method: str, symmetry: str = "auto") -> httpx.Response:
+    """POST the body's OBJ to ``path`` (``/v1/quadmesh`` or ``/v1/jobs``) with ``method`` and ``symmetry``; raises on an error status."""
+    response = client.post(path, params={"method": method, "symmetry": symmetry}, files={"file": ("body.obj", body.obj, "text/plain")})
     if response.status_code >= 400:
-        raise RuntimeError(f"POST {path}?method={method} ({body.n} faces): {response.status_code} {response.text[:500]}")
+        raise RuntimeError(f"POST {path}?method={method}&symmetry={symmetry} ({body.n} faces): {response.status_code} {response.text[:500]}")
     return response
 
 
-def round_trip(client: httpx.Client, body: Body, method: str) -> tuple[float, int]:
+def round_trip(client: httpx.Client, body: Body, method: str, symmetry: str) -> tuple[float, int]:
     """Wall seconds of one synchronous request, upload to last byte of the quad mesh, and its quad count."""
     started = time.perf_counter()
-    response = post_quadmesh(client, "/v1/quadmesh", body, method)
+    response = post_quadmesh(client, "/v1/quadmesh", body, method, symmetry)
     seconds = time.perf_counter() - started
     return seconds, int(response.headers["X-Quadfield-Quads"])
 
 
-def median_round_trip(client: httpx.Client, body: Body, method: str, runs: int) -> tuple[float, int]:
+def median_round_trip(client: httpx.Client, body: Body, method: str, symmetry: str, runs: int) -> tuple[float, int]:
     """One untimed warm-up request, then the median of ``runs`` timed ones; with the quad count."""
-    round_trip(client, body, method)
-    timed = [round_trip(client, body, method) for _ in range(runs)]
+    round_trip(client, body, method, symmetry)
+    timed = [round_trip(client, body, method, symmetry) for _ in range(runs)]
     return statistics.median(s for s, _ in timed), timed[-1][1]
 
 
-def job_timings(client: httpx.Client, body: Body, method: str) -> dict[str, float]:
+def job_timings(client: httpx.Client, body: Body, method: str, symmetry: str) -> dict[str, float]:
     """The same request as a job (POST /v1/jobs, poll GET /v1/jobs/{id}): its per-stage seconds."""
-    job_id = post_quadmesh(client, "/v1/jobs", body, method).json()["id"]
+    job_id = post_quadmesh(client, "/v1/jobs", body, method, symmetry).json()["id"]
     deadline = time.monotonic() + REQUEST_TIMEOUT_S
     while time.monotonic() < deadline:
         doc = client.get(f"/v1/jobs/{job_id}").json()
@@ -159,7 +164,7 @@ def job_peak_memory(client: httpx.Client, body: Body, method: str) -> tuple[floa
 
     Read every MEMORY_POLL_S while the job runs, so the last reading is at most that long before the process ends.
     """
-    job_id = post_quadmesh(client, "/v1/jobs", body, method).json()["id"]
+    job_id = post_quadmesh(client, "/v1/jobs", body, method, "none").json()["id"]  # the whole body, no half
     peak, deadline = 0.0, time.monotonic() + REQUEST_TIMEOUT_S
     while time.monotonic() < deadline:
         doc = client.get(f"/v1/jobs/{job_id}").json()
@@ -225,15 +230,15 @@ def make_body(requested: int, tmp: Path) -> Body:
 
 
 def measure_size(client: httpx.Client, body: Body, runs: int) -> list[Row]:
-    """Both methods on one body: round trips, the job's stages, Instant Meshes asked for the same quad count.
+    """Every request of REQUESTS on one body: round trips, the job's stages, Instant Meshes asked for the same quad count.
 
     The methods choose very different quad sizes, so each is compared with Instant Meshes at its own count.
     """
     rows = []
-    for method in METHODS:
-        ours_s, quads = median_round_trip(client, body, method, runs)
-        stages = job_timings(client, body, method)
-        rows.append(Row(body, method, runs, ours_s, quads, *median_instant_meshes(body, quads, runs), stages))
+    for method, symmetry in REQUESTS:
+        ours_s, quads = median_round_trip(client, body, method, symmetry, runs)
+        stages = job_timings(client, body, method, symmetry)
+        rows.append(Row(body, method, symmetry, runs, ours_s, quads, *median_instant_meshes(body, quads, runs), stages))
         print_row(rows[-1])
     return rows
 
@@ -242,7 +247,7 @@ def print_row(row: Row) -> None:
     """The row's times and its stage breakdown as soon as it is measured."""
     subs = ", ".join(f"{k.split('.', 1)[1]} {v:.2f}" for k, v in row.stages.items() if k.startswith("quadrangulate."))
     top = ", ".join(f"{s} {row.stages.get(s, 0.0):.2f}" for s in STAGES)
-    print(f"{row.body.n:>7} triangles  {row.method:<9}  ours {row.ours_s:6.2f} s ({row.quads} quads, median of {row.runs})  "
+    print(f"{row.body.n:>7} triangles  {row.method:<9} symmetry {row.symmetry:<4}  ours {row.ours_s:6.2f} s ({row.quads} quads, median of {row.runs})  "
           f"IM {row.im_s:6.2f} s wall / {row.im_cpu_s:.2f} s CPU ({row.im_quads} quads)  ratio {row.ratio:.2f}x", flush=True)
     print(f"{'':>19}job stages (s): {top}; overhead {row.overhead_s:.2f}; quadrangulate = {subs}", flush=True)
 
@@ -254,26 +259,27 @@ def seconds_per_nlogn(row: Row) -> float:
 
 def print_growth(rows: list[Row]) -> None:
     """How the learned request's seconds per n ln n change from the smallest to the largest body (goal <= 1)."""
-    learned = sorted((r for r in rows if r.method == "learned"), key=lambda r: r.body.n)
-    if len(learned) < 2:
-        return
-    first, last = learned[0], learned[-1]
-    ratio = seconds_per_nlogn(last) / seconds_per_nlogn(first)
-    print(f"\ngrowth of the learned request, {first.body.n} -> {last.body.n} triangles: "
-          f"{seconds_per_nlogn(first):.3f} -> {seconds_per_nlogn(last):.3f} us per n ln n, ratio {ratio:.2f} "
-          f"(goal <= 1: no worse than n log n) -> {'pass' if ratio <= 1 else 'FAIL'}")
+    for symmetry in ("auto", "none"):
+        learned = sorted((r for r in rows if r.method == "learned" and r.symmetry == symmetry), key=lambda r: r.body.n)
+        if len(learned) < 2:
+            continue
+        first, last = learned[0], learned[-1]
+        ratio = seconds_per_nlogn(last) / seconds_per_nlogn(first)
+        print(f"\ngrowth of the learned request with symmetry {symmetry}, {first.body.n} -> {last.body.n} triangles: "
+              f"{seconds_per_nlogn(first):.3f} -> {seconds_per_nlogn(last):.3f} us per n ln n, ratio {ratio:.2f} "
+              f"(goal <= 1: no worse than n log n) -> {'pass' if ratio <= 1 else 'FAIL'}")
 
 
 def table(rows: list[Row]) -> str:
     """The final markdown table: one line per size and method."""
     lines = [
-        "| triangles | method | runs | ours s (median) | IM s (median) | ours/IM | our quads | IM quads | IM CPU s "
-        "| load s | field s | quadrangulate s | quality s | overhead s |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| triangles | method | symmetry | runs | ours s (median) | IM s (median) | ours/IM | our quads | IM quads | IM CPU s "
+        "| load s | field s | symmetry s | quadrangulate s | quality s | overhead s |",
+        "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         stages = " | ".join(f"{r.stages.get(s, 0.0):.2f}" for s in STAGES)
-        lines.append(f"| {r.body.n} | {r.method} | {r.runs} | {r.ours_s:.2f} | {r.im_s:.2f} | {r.ratio:.2f} | {r.quads} "
+        lines.append(f"| {r.body.n} | {r.method} | {r.symmetry} | {r.runs} | {r.ours_s:.2f} | {r.im_s:.2f} | {r.ratio:.2f} | {r.quads} "
                      f"| {r.im_quads} | {r.im_cpu_s:.2f} | {stages} | {r.overhead_s:.2f} |")
     return "\n".join(lines)
 

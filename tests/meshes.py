@@ -5,7 +5,7 @@ import numpy as np
 
 from training.expert_body import BASE_OBJ, MAKEHUMAN, body_q, body_quads, body_triangles
 
-__all__ = ["BASE_OBJ", "MAKEHUMAN", "body_q", "body_quads", "body_triangles", "cube", "grid", "sphere", "torus"]
+__all__ = ["BASE_OBJ", "MAKEHUMAN", "body_q", "body_quads", "body_triangles", "cube", "grid", "mirror_blob", "sphere", "torus"]
 
 
 def torus(n_major: int = 48, n_minor: int = 24, R: float = 2.0, r: float = 0.7, quads: bool = False):

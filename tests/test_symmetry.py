@@ -171,3 +171,22 @@ def test_halves_that_cannot_be_welded_give_the_asymmetric_quads_and_say_why(blob
     out = run(blob, FieldRequest("curvature"), QuadRequest(target_faces=800, symmetry="auto"))
     assert not out.report["symmetry"]["enforced"] and "could not be welded" in out.report["symmetry"]["reason"]
     assert out.quality["topology"]["closed"] and out.quality["symmetry"]["plane"] is None
+
+
+@pytest.mark.slow
+def test_the_makehuman_body_gets_its_sagittal_plane_and_an_exactly_mirrored_learned_layout():
+    from meshes import MAKEHUMAN, body_triangles
+
+    from core.mesh import validate
+
+    if not MAKEHUMAN.exists():
+        pytest.skip("MakeHuman assets missing (../shared/makehuman)")
+    mesh = validate(*body_triangles(40000))
+    out = run(mesh, FieldRequest("learned", up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0]), QuadRequest(symmetry="auto"))
+    plane = out.report["symmetry"]["plane"]
+    assert out.report["symmetry"]["enforced"] and _angle_deg(np.asarray(plane["normal"]), np.array([1.0, 0.0, 0.0])) < 1.0
+    assert out.quality["symmetry"]["mirrored_vertex_fraction"] >= 0.995
+    assert out.quality["symmetry"]["matching_valence_fraction"] >= 0.995
+    topo = out.quality["topology"]
+    assert topo["closed"] and topo["manifold_edges"] and topo["consistently_oriented"] and topo["components"] == 1
+    assert 45_000 <= len(out.quads) <= 80_000 and out.quality["hausdorff"]["two_sided"] < 0.01
