@@ -16,13 +16,17 @@ class ModelState:
     metadata: dict = field(default_factory=dict)
 
     @classmethod
-    def load(cls, path: Path) -> ModelState:
-        """Try to load the checkpoint; never raises (a missing model only disables method=learned)."""
+    def load(cls, path: Path, device: str = "auto") -> ModelState:
+        """Try to load the checkpoint and find its device; never raises (a missing model or GPU only disables
+        method=learned)."""
         path = Path(path)
         if not path.is_file():
             return cls(path, reason=f"No checkpoint '{path.name}' is installed; method=learned is unavailable, method=curvature works.")
         try:
+            from core.learned.device import inference_device
             from core.learned.infer import load_checkpoint
+
+            resolved = str(inference_device(device))
 
             started = time.perf_counter()
             _, meta = load_checkpoint(str(path))
@@ -30,7 +34,7 @@ class ModelState:
         except Exception as exc:  # a broken or incompatible file must not stop the service
             reason = getattr(exc, "detail", None) or f"{type(exc).__name__}: {str(exc)[:300]}"
             return cls(path, reason=f"The checkpoint '{path.name}' could not be loaded: {reason.replace(str(path), path.name)}")
-        metadata = {"file": path.name, "bytes": path.stat().st_size,
+        metadata = {"file": path.name, "bytes": path.stat().st_size, "device": resolved,
                     "sha256": hashlib.sha256(path.read_bytes()).hexdigest(), "load_seconds": round(load_s, 3)}
         metadata.update(_jsonable_items(meta, skip={"path"}))
         card = path.with_suffix(".json")

@@ -32,6 +32,8 @@ class Settings(BaseSettings):
     sync_time_limit_s: float = Field(60.0, gt=0, description="limit of a synchronous request; past it 504")
     result_ttl_s: float = Field(3600.0, gt=0, description="how long finished jobs and their results are kept")
     cleanup_interval_s: float = Field(60.0, gt=0, description="how often expired jobs are removed")
+    device: str = Field("auto", pattern="^(auto|cpu|cuda)$", description="where the network runs: auto (a CUDA GPU when "
+                        "torch sees one, else the CPU), cpu or cuda (method=learned is unavailable when there is no GPU)")
     threads_per_job: int = Field(1, ge=1, description="BLAS/torch/numba threads inside one worker process")
     sync_queue: int = Field(4, ge=0, description="synchronous requests that may wait for a worker beyond those running; "
                             "past that they get 503 with Retry-After at once")

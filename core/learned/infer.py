@@ -20,6 +20,7 @@ from core.fields.frame_field import FrameField
 from core.fields.smoothing import smooth_frames
 from core.learned.checkpoint_file import checkpoint_key
 from core.learned.config import NetworkConfig
+from core.learned.device import inference_device
 from core.learned.network import FrameFieldNet, prepare
 from core.learned.orientation import Axes, resolve_axes
 from core.mesh import MeshError, TriMesh, face_frames
@@ -83,9 +84,11 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
 
 @torch.no_grad()
 def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World-space (u, v) per face of a mesh at the network's resolution, in mesh units."""
+    """World-space (u, v) per face of a mesh at the network's resolution, in mesh units, computed on
+    :func:`core.learned.device.inference_device`."""
+    device = inference_device()
     mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
-    out = model(mi).double().numpy() * mi.scale
+    out = model.to(device)(mi.to(device)).double().cpu().numpy() * mi.scale
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:])
 
