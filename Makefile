@@ -64,10 +64,10 @@ test-blender: $(STAMP) $(BPY_VENV)/.installed
 clean:
 	rm -rf $(VENV) build *.egg-info viewer/node_modules service/static
 
-# docs/blender_addon.png: the add-on at work in real Blender with a window (Debian's `blender`, 3.4, under Xvfb:
-# apt install blender xvfb): a `quadfield serve` on a free loopback port, clients/blender_screenshot.py installs
-# the zip, quadrangulates the MakeHuman body from the panel and takes screen.screenshot; the method is learned
-# when models/default.pt is there, else curvature
+# docs/blender_addon.png: the add-on at work in real Blender with a window (Debian's `blender`, 3.4, on a
+# 1400x900 Xvfb screen: apt install blender xvfb; event simulation picks the sidebar's tab and widens it): a
+# `quadfield serve` on a free loopback port, clients/blender_screenshot.py installs the zip, quadrangulates the
+# MakeHuman body from the panel and takes screen.screenshot; learned when models/default.pt is there, else curvature
 BLENDER ?= blender
 SCREENSHOT ?= docs/blender_addon.png
 SCREENSHOT_METHOD ?= $(if $(wildcard models/default.pt),learned,curvature)
@@ -80,11 +80,11 @@ blender-screenshot: $(STAMP) $(BLENDER_ADDON)
 	url=http://127.0.0.1:$$port; \
 	QUADFIELD_DATA_DIR="$$tmp/data" QUADFIELD_WORKERS=1 $(BIN)/quadfield serve --host 127.0.0.1 --port $$port \
 		>"$$tmp/server.log" 2>&1 & pid=$$!; \
-	$(BIN)/python -c 'import sys, time, urllib.request; end = time.monotonic() + 120; exec("while True:\n try:\n  urllib.request.urlopen(sys.argv[1] + \"/healthz\", timeout=2); break\n except OSError:\n  time.sleep(0.3)\n  assert time.monotonic() < end, \"quadfield serve is not up\"")' $$url \
+	$(BIN)/python -c 'import sys, time, urllib.request as u; exec("for _ in range(400):\n try: u.urlopen(sys.argv[1] + \"/healthz\", timeout=2); break\n except OSError: time.sleep(0.3)\nelse: sys.exit(\"quadfield serve is not up\")")' $$url \
 		|| { cat "$$tmp/server.log"; exit 1; }; \
 	echo "quadfield serve on $$url (method $(SCREENSHOT_METHOD))"; \
-	BLENDER_USER_SCRIPTS="$$tmp/scripts" BLENDER_USER_CONFIG="$$tmp/config" \
-		xvfb-run -a -s "-screen 0 1600x1000x24" $(BLENDER) --factory-startup --enable-event-simulate \
+	BLENDER_USER_SCRIPTS="$$tmp/scripts" BLENDER_USER_CONFIG="$$tmp/config" TMPDIR="$$tmp" \
+		xvfb-run -a -s "-screen 0 1400x900x24" $(BLENDER) --factory-startup --enable-event-simulate \
 		--python clients/blender_screenshot.py -- --server $$url --zip $(BLENDER_ADDON) --out $(SCREENSHOT) \
 		--method $(SCREENSHOT_METHOD) --target $(SCREENSHOT_TARGET) \
 		|| { echo "--- server log"; tail -40 "$$tmp/server.log"; exit 1; }
