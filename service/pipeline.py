@@ -139,8 +139,13 @@ def read_quadmesh(directory: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def write_input_mesh(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """The validated input, written beside ``path`` and renamed onto it, so a reader (GET .../input while the
+    job runs) finds no file or a whole one, never a half-written one."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, vertices=vertices, faces=faces)
+    partial = path.with_name(path.name + ".partial")
+    with open(partial, "wb") as out:
+        np.savez(out, vertices=vertices, faces=faces)
+    partial.replace(path)
 
 
 def read_input_mesh(directory: Path) -> tuple[np.ndarray, np.ndarray] | None:

@@ -98,3 +98,23 @@ def test_input_of_unknown_job_is_404(client):
     r = client.get("/v1/jobs/0123456789abcdef/input")
     assert r.status_code == 404
     assert r.json()["error"] == "job_not_found"
+
+
+def test_the_input_mesh_is_never_seen_half_written(tmp_path, monkeypatch):
+    """A reader polling for the input while the worker writes it finds no file or the whole file."""
+    from service.pipeline import INPUT_FILE, read_input_mesh, write_input_mesh
+
+    V, F = torus(12, 6, quads=False)
+    seen_partial = []
+    real_savez = np.savez
+
+    def slow_savez(file, **arrays):
+        real_savez(file, **arrays)
+        seen_partial.append(read_input_mesh(tmp_path))  # what a reader finds at that moment: nothing yet
+
+    monkeypatch.setattr(np, "savez", slow_savez)
+    write_input_mesh(tmp_path / INPUT_FILE, V, F)
+    assert seen_partial == [None]
+    vertices, faces = read_input_mesh(tmp_path)
+    np.testing.assert_array_equal(faces, F)
+    assert [p.name for p in tmp_path.iterdir()] == [INPUT_FILE]
