@@ -190,3 +190,20 @@ def test_the_makehuman_body_gets_its_sagittal_plane_and_an_exactly_mirrored_lear
     topo = out.quality["topology"]
     assert topo["closed"] and topo["manifold_edges"] and topo["consistently_oriented"] and topo["components"] == 1
     assert 45_000 <= len(out.quads) <= 80_000 and out.quality["hausdorff"]["two_sided"] < 0.01
+
+
+def test_cones_within_three_quarters_of_a_quad_edge_of_the_plane_are_moved_onto_it(blob):
+    from core.mesh.halve import median_edge_length
+    from core.quadrangulate.symmetric import CONE_SNAP_EDGES, cones_at_plane
+
+    plane = find_mirror_plane(blob).plane
+    edge = 0.5 * median_edge_length(blob.vertices, blob.faces)  # quads half a triangle edge wide
+    m = blob.num_faces
+    field = FrameField(blob.frames, np.tile([edge, 0.0], (m, 1)), np.tile([0.0, edge], (m, 1)))
+    every = np.arange(len(blob.vertices))
+    chosen = cones_at_plane(blob, field, plane, every, None, None)
+    near = every[np.abs(plane.signed_distance(blob.vertices)) <= CONE_SNAP_EDGES * edge]
+    assert len(near) > 0 and np.array_equal(np.sort(chosen), near)
+    half = cut_at_plane(blob, plane, also_snap=chosen)
+    on_plane = half.source_vertex[np.abs(plane.signed_distance(half.mesh.vertices)) < 1e-12]
+    assert set(chosen.tolist()) <= set(on_plane.tolist())

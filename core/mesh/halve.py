@@ -22,10 +22,12 @@ SNAP_EDGE_SHARE = 0.2
 
 @dataclass
 class HalfMesh:
-    """The half mesh, and for each of its faces the face of the whole mesh it was cut from."""
+    """The half mesh, for each of its faces the face of the whole mesh it was cut from, and for each of its
+    vertices the whole mesh's vertex (-1 for a vertex the cut made)."""
 
     mesh: TriMesh
     parent_face: np.ndarray  # (m',) ids into the whole mesh's faces
+    source_vertex: np.ndarray  # (n',) ids into the whole mesh's vertices, or -1
 
 
 def median_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
@@ -34,16 +36,19 @@ def median_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.median(np.linalg.norm(T - np.roll(T, 1, axis=1), axis=2)))
 
 
-def cut_at_plane(mesh: TriMesh, plane: MirrorPlane) -> HalfMesh:
+def cut_at_plane(mesh: TriMesh, plane: MirrorPlane, also_snap: np.ndarray | None = None) -> HalfMesh:
     """The part of ``mesh`` where ``plane.signed_distance`` ≥ 0.
 
-    Inputs: ``mesh`` (n vertices, m faces), ``plane``. Outputs: a :class:`HalfMesh`, the vertices
-    near the plane snapped onto it. MeshError('no_symmetric_half') when nothing is left on that side.
+    Inputs: ``mesh`` (n vertices, m faces), ``plane``, ``also_snap`` (k,) ids of further vertices to
+    move onto the plane. Outputs: a :class:`HalfMesh`, the vertices near the plane snapped onto it.
+    MeshError('no_symmetric_half') when nothing is left on that side.
     """
     V = np.array(mesh.vertices, np.float64)
     F = np.asarray(mesh.faces, np.int64)
     d = plane.signed_distance(V)
     snap = np.abs(d) <= SNAP_EDGE_SHARE * median_edge_length(V, F)
+    if also_snap is not None:
+        snap[np.asarray(also_snap, np.int64)] = True
     V[snap] -= d[snap, None] * plane.normal
     d[snap] = 0.0
     side = np.sign(d)[F]  # (m,3) in {-1, 0, 1}
@@ -82,4 +87,4 @@ def cut_at_plane(mesh: TriMesh, plane: MirrorPlane) -> HalfMesh:
     vertices = np.concatenate([V, np.asarray(new_points, np.float64).reshape(-1, 3)])
     used, faces = np.unique(faces, return_inverse=True)
     half = TriMesh(vertices[used], faces.reshape(-1, 3).astype(np.int64), dict(mesh.report))
-    return HalfMesh(half, parent)
+    return HalfMesh(half, parent, np.where(used < len(V), used, -1))

@@ -23,7 +23,7 @@ from core.errors import MeshError
 from core.fields.frame_field import FrameField
 from core.fields.frame_matrices import frame_matrices
 from core.fields.mirror import restricted
-from core.mesh.halve import cut_at_plane, median_edge_length
+from core.mesh.halve import HalfMesh, cut_at_plane, median_edge_length
 from core.mesh.mirror_plane import MirrorPlane
 from core.mesh.quadmesh import boundary_vertices, irregular_vertices, topology_report
 from core.mesh.trimesh import TriMesh
@@ -40,6 +40,11 @@ RETRY_SIZE_FACTORS = (1.0, 1.02, 0.98)
 #: boundary faces alone leaves cones a fraction of an edge from the plane, which no quad layout with the
 #: plane on an iso-line can place; in the band they are pushed at least an edge away
 ALIGN_INNER, ALIGN_OUTER = 1.0, 2.0
+#: the field's cones within this many local quad edges of the plane (and at most that many triangle edges)
+#: are moved onto it before the cut (:func:`cones_at_plane`)
+CONE_SNAP_EDGES, CONE_SNAP_TRIANGLE_EDGES = 0.75, 1.0
+#: cuts of :func:`half_for_layout` (each moving the half's cones too near the plane onto it)
+CUT_ROUNDS = 3
 #: the half's boundary off the plane must be the input's own, within this many quad edges (where an input
 #: boundary meets the plane, the half has a corner that its quads may round off)
 INPUT_BOUNDARY_EDGES = 3.0
@@ -98,14 +103,13 @@ def quadrangulate_symmetric(
     target_faces: int | None = None,
     time_limit: float | None = None,
 ) -> QuadResult:
-    """The quad mesh of ``mesh`` along ``field`` (best mirror-averaged), exactly symmetric in ``plane``.
+    """The quad mesh of ``mesh`` along ``field`` (mirror-averaged, for the best layout), exactly symmetric in ``plane``.
 
     Inputs and sizes as :func:`core.quadrangulate.quadrangulate` (``target_faces`` counts the whole
     mesh). Outputs: a QuadResult whose report describes the whole mesh, with the half's diagnostics
     and a ``mirror`` entry.
     """
-    half = cut_at_plane(mesh, plane)
-    half_field = aligned_near_plane(half.mesh, restricted(field, half), plane, scale, target_faces)
+    half, half_field = half_for_layout(mesh, field, plane, scale, target_faces)
     input_boundary = _boundary_points(mesh)
     for attempts, factor in enumerate(RETRY_SIZE_FACTORS, start=1):  # noqa: B007 (the count is reported)
         result = quadrangulate(half.mesh, half_field, **_sizes(scale, target_faces, factor), time_limit=time_limit)
@@ -133,6 +137,51 @@ def quadrangulate_symmetric(
                 "attempts": attempts, "gaps_filled": 0 if holes is None else holes["holes_filled"]},
     )
     return QuadResult(vertices, quads, report)
+
+
+def cones_at_plane(mesh: TriMesh, field: FrameField, plane: MirrorPlane, vertices: np.ndarray, scale: float | None,
+                   target_faces: int | None) -> np.ndarray:
+    """The cone ``vertices`` (ids into ``mesh``) too near the plane for a layout with the plane on an iso-line:
+    within CONE_SNAP_EDGES local quad edges of it, and at most CONE_SNAP_TRIANGLE_EDGES triangle edges away.
+
+    Cut onto the plane, such a cone becomes a corner of the half's boundary, and with its mirror image an
+    irregular vertex of even valence on the plane (two valence-5 cones a valence-6 vertex); left where it
+    is, it lies a fraction of an edge from an iso-line and folds the map around it.
+    """
+    vertices = np.asarray(vertices, np.int64)
+    if len(vertices) == 0:
+        return vertices
+    A, _ = frame_matrices(field.local_u, field.local_v)
+    face_edge = np.sqrt(np.abs(np.linalg.det(A))) * global_scale(A, mesh.frames.area, target_faces, scale)
+    vertex_edge = np.zeros(len(mesh.vertices))  # the largest of its faces' (a cone's own frames shrink)
+    np.maximum.at(vertex_edge, mesh.faces.ravel(), np.repeat(face_edge, 3))
+    distance = np.abs(plane.signed_distance(mesh.vertices[vertices]))
+    limit = np.minimum(CONE_SNAP_EDGES * vertex_edge[vertices], CONE_SNAP_TRIANGLE_EDGES * median_edge_length(mesh.vertices, mesh.faces))
+    return vertices[distance <= limit]
+
+
+def half_for_layout(mesh: TriMesh, field: FrameField, plane: MirrorPlane, scale: float | None,
+                    target_faces: int | None) -> tuple[HalfMesh, FrameField]:
+    """The half to quadrangulate and its field: cut with the cones too near the plane moved onto it.
+
+    The whole field's cones are checked first; the half's own field (cut, aligned near the plane) can
+    have further cones there where the cut bends sharply (the crotch), so it is cut again with those
+    moved too, up to CUT_ROUNDS times.
+    """
+    from core.fields.singularities import field_singularities
+
+    half_target = None if target_faces is None else max(1, (target_faces + 1) // 2)
+    snap = cones_at_plane(mesh, field, plane, [r["vertex"] for r in field.singularities], scale, target_faces)
+    for _ in range(CUT_ROUNDS):
+        half = cut_at_plane(mesh, plane, also_snap=snap)
+        half_field = aligned_near_plane(half.mesh, restricted(field, half), plane, scale, target_faces)
+        interior = [r["vertex"] for r in field_singularities(half.mesh, half_field) if not half.mesh.boundary_vertices[r["vertex"]]]
+        near = half.source_vertex[cones_at_plane(half.mesh, half_field, plane, interior, scale, half_target)]
+        new = np.setdiff1d(near[near >= 0], snap)
+        if len(new) == 0:
+            break
+        snap = np.union1d(snap, new)
+    return half, half_field
 
 
 def aligned_near_plane(mesh: TriMesh, field: FrameField, plane: MirrorPlane, scale: float | None,
