@@ -39,6 +39,8 @@ class FieldRequest:
     #: the mesh's up and facing directions for the learned method (None: estimated)
     up: list[float] | None = None
     forward: list[float] | None = None
+    #: where the network runs (core.learned.device: auto, cpu, cuda; None: QUADFIELD_DEVICE, else auto)
+    device: str | None = None
 
 
 @dataclass
@@ -98,7 +100,7 @@ def compute_field(mesh: TriMesh, request: FieldRequest) -> FrameField:
                         f"{axes.body_likeness:.2f}, below {LIKENESS_THRESHOLD}), so the curvature field was used; "
                         "ask for method=learned to use the network anyway.",
         })
-    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes)
+    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device)
     ff.provenance["requested"] = request.method
     ff.singularities = field_singularities(mesh, ff)
     return ff

@@ -2,14 +2,12 @@
 from __future__ import annotations
 
 import gc
-import os
 import threading
 from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
-from core.learned.device import ENVIRONMENT_VARIABLE as DEVICE_VARIABLE
 from service import errors, routes_docs, routes_jobs, routes_meta, routes_sync, routes_viewer
 from service.context import ServiceContext
 from service.inputs import known_query
@@ -68,7 +66,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 def _build_context(settings: Settings, metrics: Metrics) -> ServiceContext:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     store = JobStore(settings.db_path, settings.results_dir)
-    os.environ[DEVICE_VARIABLE] = settings.device  # read by core.learned.device in the worker processes
     pool = ProcessPool(settings.workers, settings.threads_per_job)
     return ServiceContext(
         settings=settings,

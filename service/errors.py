@@ -42,6 +42,7 @@ ERROR_CODES: dict[str, tuple[int, str]] = {
     "resample_failed": (422, "method=learned could not resample the mesh for the network"),
     "curvature_failed": (422, "principal curvatures could not be computed on the mesh"),
     # the quadrangulation
+    "device_unavailable": (503, "the service is set to run the network on a GPU (QUADFIELD_DEVICE=cuda) that this worker does not have"),
     "no_quads": (422, "the field's quads are larger than the mesh: use a smaller scale or more target faces"),
     "too_many_quads": (422, "the field or the scale asks for more quads than the quadrangulator makes"),
     "parametrization_failed": (422, "the seamless parametrization folded or collapsed; the field cannot be followed"),

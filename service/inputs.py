@@ -200,7 +200,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
     return JobInput(
         mesh=b"", mesh_path=str(mesh_path), format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
         max_faces=face_limit, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
-        time_limit=0.9 * limit, quadrangulate=quadrangulate, keep_field=keep_field, symmetry=options.symmetry,
+        time_limit=0.9 * limit, quadrangulate=quadrangulate, keep_field=keep_field, symmetry=options.symmetry, device=settings.device,
         up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
     )
 

@@ -50,6 +50,8 @@ class JobInput:
     forward: list[float] | None = None
     #: mirror symmetry of the quad mesh (core.mesh.mirror_plane.SYMMETRY_MODES)
     symmetry: str = "auto"
+    #: where the network runs (the service's device setting)
+    device: str = "auto"
     mesh_path: str | None = None  # the upload's file, written by the API (then ``mesh`` is empty)
     #: where the validated input mesh is written as soon as it is loaded (the viewer shows it while the job runs)
     input_path: str | None = None
@@ -174,7 +176,7 @@ def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> Pip
     if uploaded is None and inp.method in NETWORK_METHODS and not (inp.checkpoint and Path(inp.checkpoint).is_file()):
         raise MeshError("model_unavailable", "The learned method needs a checkpoint, and this worker has none.")
     quad_request = QuadRequest(inp.scale, inp.target_faces, inp.time_limit, symmetry=inp.symmetry) if inp.quadrangulate else None
-    out = pipeline.run(mesh, FieldRequest(inp.method, inp.checkpoint, up=inp.up, forward=inp.forward), quad_request,
+    out = pipeline.run(mesh, FieldRequest(inp.method, inp.checkpoint, up=inp.up, forward=inp.forward, device=inp.device), quad_request,
                        given_field=uploaded, progress=progress)
     report = {"input": mesh.report, "field_source": "upload" if uploaded is not None else out.field.provenance["method"]}
     if uploaded is None:

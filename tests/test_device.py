@@ -29,15 +29,14 @@ def test_cuda_without_a_gpu_and_unknown_names_are_refused_with_a_sentence():
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
-def test_the_service_with_device_cuda_and_no_gpu_serves_curvature_and_says_why_learned_is_not(tmp_path, monkeypatch):
+def test_the_service_with_device_cuda_and_no_gpu_serves_curvature_and_says_why_learned_is_not(tmp_path):
+    from pathlib import Path
+
     from fastapi.testclient import TestClient
     from service_helpers import make_settings
     from service_inputs import small_torus
 
     from service.app import create_app
-
-    monkeypatch.setenv("QUADFIELD_DEVICE", "auto")  # create_app sets it from the settings for its workers
-    from pathlib import Path
 
     checkpoint = Path(__file__).resolve().parents[1] / "models" / "default.pt"
     settings = make_settings(tmp_path, checkpoint=checkpoint, device="cuda")

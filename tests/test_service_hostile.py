@@ -248,9 +248,7 @@ def test_the_error_table_in_the_docs_is_the_code_registry():
 def test_every_code_the_service_can_send_is_in_the_registry():
     """Codes raised in service/ and on the pipeline's path through core/ (CLI- and training-only ones excepted)."""
     cli_only = {"checkpoint_not_found", "invalid_checkpoint", "not_quads", "empty_result", "bad_shape", "bad_uv",
-                "not_finite", "not_oriented", "not_found", "bad_sample", "dataset_mismatch", "makehuman_missing", "makehuman_invalid",
-                # the service checks its device at start-up and refuses method=learned with model_unavailable instead
-                "device_unavailable"}
+                "not_finite", "not_oriented", "not_found", "bad_sample", "dataset_mismatch", "makehuman_missing", "makehuman_invalid"}
     # caught by core.pipeline, which then makes the asymmetric quad mesh: never sent
     internal = {"symmetry_failed", "no_symmetric_half"}
     raised = set()

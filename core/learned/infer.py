@@ -83,10 +83,10 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
 
 
 @torch.no_grad()
-def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, device: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World-space (u, v) per face of a mesh at the network's resolution, in mesh units, computed on
-    :func:`core.learned.device.inference_device`."""
-    device = inference_device()
+    :func:`core.learned.device.inference_device` of ``device`` (None: QUADFIELD_DEVICE, else auto)."""
+    device = inference_device(device)
     mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
     out = model.to(device)(mi.to(device)).double().cpu().numpy() * mi.scale
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
@@ -124,7 +124,7 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
 
 def learned_field(
     mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES,
-    axes: Axes | None = None,
+    axes: Axes | None = None, device: str | None = None,
 ) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
 
@@ -137,14 +137,14 @@ def learned_field(
     """
     model, _ = load_checkpoint(checkpoint)
     axes = axes if axes is not None else resolve_axes(mesh, up, forward)
-    field = _learned_field(model, mesh, axes.rotation, smoothing_passes)
+    field = _learned_field(model, mesh, axes.rotation, smoothing_passes, device)
     field.provenance = {"method": "learned", "axes": axes.to_json()}
     return field
 
 
-def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int) -> FrameField:
+def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int, device: str | None) -> FrameField:
     V, F = resample_for_network(mesh, model.config.target_faces)
-    u, v = predict(model, V @ R.T, F)
+    u, v = predict(model, V @ R.T, F, device)
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:
