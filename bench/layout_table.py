@@ -184,7 +184,8 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _read_rows(path: Path) -> list[dict]:
+def read_rows(path: Path) -> list[dict]:
+    """The JSON-lines rows of a bench run (none when the file is not there)."""
     if not path.is_file():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
@@ -213,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
             ev = json.loads(Path(args.eval_json).read_text())
             for r in ev["per_sample"]:
                 from_eval[r["sample"]] = {m: r[m]["layout"] for m in ("learned", "curvature") if "layout" in r.get(m, {})}
-        done = {r["sample"] for r in _read_rows(rows_path)}
+        done = {r["sample"] for r in read_rows(rows_path)}
         todo = [(str(p), from_eval.get(p.name)) for p in files if p.name not in done]
         print(f"{len(files)} samples selected, {len(files) - len(todo)} already in {rows_path}, {len(todo)} to score", flush=True)
         rows_path.parent.mkdir(parents=True, exist_ok=True)
@@ -234,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
                 pool.close()
                 pool.join()
     order = {p.name: i for i, p in enumerate(_all_files(args.data, args.split))}
-    rows = sorted(_read_rows(rows_path), key=lambda r: order.get(r["sample"], 1 << 30))
+    rows = sorted(read_rows(rows_path), key=lambda r: order.get(r["sample"], 1 << 30))
     print(f"\n{len(rows)} bodies in {rows_path}: {', '.join(r['sample'].removesuffix('.npz') for r in rows)}\n")
     print(markdown(rows))
     return 0

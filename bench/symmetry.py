@@ -1,7 +1,7 @@
 """Mirror symmetry bench: the detected plane, the mirrored quad mesh and its layout, per body and setting.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/symmetry.py [--split val] [--subjects 4] \\
-        [--rows runs/symmetry/rows.jsonl] [--makehuman /work/shared/makehuman]
+        [--rows runs/symmetry/rows.jsonl] [--makehuman ../shared/makehuman]
     .venv/bin/python bench/symmetry.py --rows runs/symmetry/rows.jsonl --table-only
 
 Bodies (MakeHuman, training/makehuman.py), for the first ``--subjects`` subjects of the split as the
@@ -381,18 +381,14 @@ def checks(rows: list[dict]) -> list[str]:
     return out or ["- all hold"]
 
 
-def _read_rows(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
 def main(argv: list[str] | None = None) -> int:
+    from training.expert_body import MAKEHUMAN
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--split", default="val", choices=("val", "test"))
     ap.add_argument("--subjects", type=int, default=4, help="the split's first N subjects")
     ap.add_argument("--rows", default="runs/symmetry/rows.jsonl", help="JSON lines, rewritten by each run")
-    ap.add_argument("--makehuman", default="/work/shared/makehuman", help="MakeHuman data folder")
+    ap.add_argument("--makehuman", default=str(MAKEHUMAN), help="MakeHuman data folder (default ../shared/makehuman)")
     ap.add_argument("--cache", default=None, help="body cache folder (default data/symmetry/<split>)")
     ap.add_argument("--build-only", action="store_true", help="only build (or load) and check the bodies")
     ap.add_argument("--table-only", action="store_true", help="only print the tables of the rows file")
@@ -438,7 +434,9 @@ def main(argv: list[str] | None = None) -> int:
                 fh.flush()
                 secs = " ".join(f"{r['symmetry']} {r['seconds']:.0f}s" for r in rows)
                 print(f"[{k}/{len(built)}] {body['name']} {secs} (elapsed {time.perf_counter() - t0:.0f}s)", flush=True)
-    rows = _read_rows(rows_path)
+    from bench.layout_table import read_rows
+
+    rows = read_rows(rows_path)
     print(f"\n{len({r['body'] for r in rows})} bodies in {rows_path}\n")
     print(markdown(rows))
     return 0

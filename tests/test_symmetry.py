@@ -193,7 +193,7 @@ def test_the_makehuman_body_gets_its_sagittal_plane_and_an_exactly_mirrored_lear
 
 
 def test_cones_within_three_quarters_of_a_quad_edge_of_the_plane_are_moved_onto_it(blob):
-    from core.mesh.halve import median_edge_length
+    from core.mesh.trimesh import median_edge_length
     from core.quadrangulate.symmetric import CONE_SNAP_EDGES, cones_at_plane
 
     plane = find_mirror_plane(blob).plane

@@ -4,9 +4,19 @@ The names most callers need are importable from here: ``from core.mesh import lo
 """
 from core.errors import MeshError
 from core.mesh.loading import SUPPORTED_FORMATS, detect_format, load, read_obj_polygons, validate
-from core.mesh.trimesh import EdgeTopology, FaceFrames, TriMesh, boundary_vertex_mask, edge_topology, face_frames, unique_pairs
+from core.mesh.trimesh import (
+    EdgeTopology,
+    FaceFrames,
+    TriMesh,
+    boundary_vertex_mask,
+    edge_topology,
+    face_frames,
+    median_edge_length,
+    unique_pairs,
+)
 
 __all__ = [
     "MeshError", "SUPPORTED_FORMATS", "detect_format", "load", "read_obj_polygons", "validate",
-    "EdgeTopology", "FaceFrames", "TriMesh", "boundary_vertex_mask", "edge_topology", "face_frames", "unique_pairs",
+    "EdgeTopology", "FaceFrames", "TriMesh", "boundary_vertex_mask", "edge_topology", "face_frames", "median_edge_length",
+    "unique_pairs",
 ]

@@ -14,7 +14,7 @@ import numpy as np
 
 from core.errors import MeshError
 from core.mesh.mirror_plane import MirrorPlane
-from core.mesh.trimesh import TriMesh
+from core.mesh.trimesh import TriMesh, median_edge_length
 
 #: vertices this close to the plane (share of the median edge length) are moved onto it before the cut
 SNAP_EDGE_SHARE = 0.2
@@ -28,12 +28,6 @@ class HalfMesh:
     mesh: TriMesh
     parent_face: np.ndarray  # (m',) ids into the whole mesh's faces
     source_vertex: np.ndarray  # (n',) ids into the whole mesh's vertices, or -1
-
-
-def median_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """The median length of the faces' edges (each interior edge counted twice)."""
-    T = vertices[faces]
-    return float(np.median(np.linalg.norm(T - np.roll(T, 1, axis=1), axis=2)))
 
 
 def cut_at_plane(mesh: TriMesh, plane: MirrorPlane, also_snap: np.ndarray | None = None) -> HalfMesh:

@@ -87,6 +87,12 @@ def face_frames(vertices: np.ndarray, faces: np.ndarray) -> FaceFrames:
     return FaceFrames(p=(v0 + v1 + v2) / 3.0, x=x, y=y, n=n, area=0.5 * double_area)
 
 
+def median_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The median length of the faces' edges, for faces (m,k) of any size k (each interior edge counted twice)."""
+    T = np.asarray(vertices)[np.asarray(faces)]
+    return float(np.median(np.linalg.norm(T - np.roll(T, 1, axis=1), axis=2)))
+
+
 def unique_pairs(pairs: np.ndarray, return_inverse: bool = False, return_counts: bool = False):
     """``np.unique(pairs, axis=0, ...)`` for (k,2) non-negative integer rows, ~20x faster.
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import igl
 import numpy as np
 
-from core.mesh import edge_topology, unique_pairs
+from core.mesh import edge_topology, median_edge_length, unique_pairs
 
 #: an output loop counts as a hole of an open input only this many median edge lengths from its boundary
 HOLE_DISTANCE = 0.5
@@ -88,7 +88,7 @@ def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.nda
         return vertices, quads, report
     if not _has_boundary(quads):
         return vertices, quads, report
-    median = float(np.median(np.linalg.norm(vertices[quads] - vertices[np.roll(quads, -1, 1)], axis=2)))
+    median = median_edge_length(vertices, quads)
     is_hole = _hole_test(tv, tf, HOLE_DISTANCE * median)
     holes = [loop for loop in boundary_loops(quads, vertices) if is_hole(vertices[loop])]
     report["holes_found"] = len(holes)

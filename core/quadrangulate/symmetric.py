@@ -23,10 +23,10 @@ from core.errors import MeshError
 from core.fields.frame_field import FrameField
 from core.fields.frame_matrices import frame_matrices
 from core.fields.mirror import restricted
-from core.mesh.halve import HalfMesh, cut_at_plane, median_edge_length
+from core.mesh.halve import HalfMesh, cut_at_plane
 from core.mesh.mirror_plane import MirrorPlane
 from core.mesh.quadmesh import boundary_vertices, irregular_vertices, topology_report
-from core.mesh.trimesh import TriMesh
+from core.mesh.trimesh import TriMesh, median_edge_length
 from core.quadrangulate import QuadResult, quadrangulate
 from core.quadrangulate.jacobian import global_scale, line_offsets
 
@@ -151,8 +151,7 @@ def cones_at_plane(mesh: TriMesh, field: FrameField, plane: MirrorPlane, vertice
     vertices = np.asarray(vertices, np.int64)
     if len(vertices) == 0:
         return vertices
-    A, _ = frame_matrices(field.local_u, field.local_v)
-    face_edge = np.sqrt(np.abs(np.linalg.det(A))) * global_scale(A, mesh.frames.area, target_faces, scale)
+    face_edge = _quad_edges(mesh, frame_matrices(field.local_u, field.local_v)[0], scale, target_faces)
     vertex_edge = np.zeros(len(mesh.vertices))  # the largest of its faces' (a cone's own frames shrink)
     np.maximum.at(vertex_edge, mesh.faces.ravel(), np.repeat(face_edge, 3))
     distance = np.abs(plane.signed_distance(mesh.vertices[vertices]))
@@ -170,11 +169,11 @@ def half_for_layout(mesh: TriMesh, field: FrameField, plane: MirrorPlane, scale:
     """
     from core.fields.singularities import field_singularities
 
-    half_target = None if target_faces is None else max(1, (target_faces + 1) // 2)
+    half_target = _half_target(target_faces)
     snap = cones_at_plane(mesh, field, plane, [r["vertex"] for r in field.singularities], scale, target_faces)
     for _ in range(CUT_ROUNDS):
         half = cut_at_plane(mesh, plane, also_snap=snap)
-        half_field = aligned_near_plane(half.mesh, restricted(field, half), plane, scale, target_faces)
+        half_field = aligned_near_plane(half.mesh, restricted(field, half), plane, scale, half_target)
         interior = [r["vertex"] for r in field_singularities(half.mesh, half_field) if not half.mesh.boundary_vertices[r["vertex"]]]
         near = half.source_vertex[cones_at_plane(half.mesh, half_field, plane, interior, scale, half_target)]
         new = np.setdiff1d(near[near >= 0], snap)
@@ -188,15 +187,13 @@ def aligned_near_plane(mesh: TriMesh, field: FrameField, plane: MirrorPlane, sca
                        target_faces: int | None) -> FrameField:
     """``field`` with the frames near ``plane`` turned onto the plane's trace in their faces.
 
-    Inputs: the half ``mesh`` (m faces), its ``field``, the plane, and the sizes (as for the whole mesh:
-    ``target_faces`` counts both halves). Outputs: a FrameField on the same faces. Each face's turn is
+    Inputs: the half ``mesh`` (m faces), its ``field``, the plane, and the half's sizes. Outputs: a FrameField on the same faces. Each face's turn is
     the angle from the plane's trace to the nearer of its u, v (as lines), times a weight that is 1 within
     ALIGN_INNER local quad edges of the plane and falls linearly to 0 at ALIGN_OUTER.
     """
     frames = mesh.frames
     A, _ = frame_matrices(field.local_u, field.local_v)
-    half_target = None if target_faces is None else max(1, (target_faces + 1) // 2)
-    edge = np.sqrt(np.abs(np.linalg.det(A))) * global_scale(A, frames.area, half_target, scale)
+    edge = _quad_edges(mesh, A, scale, target_faces)
     reach = np.abs(plane.signed_distance(frames.p)) / np.maximum(edge, 1e-300)
     weight = np.clip((ALIGN_OUTER - reach) / (ALIGN_OUTER - ALIGN_INNER), 0.0, 1.0)
     trace = np.cross(frames.n, plane.normal)  # the plane's intersection line with each face's plane
@@ -207,6 +204,16 @@ def aligned_near_plane(mesh: TriMesh, field: FrameField, plane: MirrorPlane, sca
     local_u, local_v = field.local_u.copy(), field.local_v.copy()
     local_u[band], local_v[band] = turn(local_u[band]), turn(local_v[band])
     return FrameField(frames, local_u, local_v, provenance=dict(field.provenance))
+
+
+def _half_target(target_faces: int | None) -> int | None:
+    """The half's share of a target quad count (None stays None)."""
+    return None if target_faces is None else max(1, (target_faces + 1) // 2)
+
+
+def _quad_edges(mesh: TriMesh, A: np.ndarray, scale: float | None, target_faces: int | None) -> np.ndarray:
+    """(m,) each face's quad edge length: sqrt |det A_f| times the global scale the sizes give ``mesh``."""
+    return np.sqrt(np.abs(np.linalg.det(A))) * global_scale(A, mesh.frames.area, target_faces, scale)
 
 
 def _with_gaps_filled(mesh: TriMesh, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:

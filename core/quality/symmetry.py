@@ -5,6 +5,7 @@ import numpy as np
 
 from core.mesh.mirror_plane import MirrorPlane
 from core.mesh.quadmesh import valences
+from core.mesh.trimesh import median_edge_length
 
 #: a vertex has a mirror partner when a vertex lies this close to its mirror image (share of the median edge)
 PARTNER_EDGE_SHARE = 0.01
@@ -27,7 +28,7 @@ def symmetry_report(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane 
 
     V = np.asarray(vertices, np.float64)
     Q = np.asarray(quads, np.int64)
-    edge = np.median(np.linalg.norm(V[Q] - V[np.roll(Q, -1, axis=1)], axis=2))
+    edge = median_edge_length(V, Q)
     distance, partner = cKDTree(V).query(plane.reflect(V))
     has_partner = distance <= PARTNER_EDGE_SHARE * edge
     valence = valences(Q, len(V))
