@@ -26,7 +26,7 @@ NETWORK_METHODS = ("auto", "learned")
 #: progress(stage, fraction of the whole run at which the stage starts)
 Progress = Callable[[str, float], None]
 #: (stage, progress fraction at its start) in the order :func:`run` runs them, after loading (0.0)
-STAGES = (("field", 0.1), ("symmetry", 0.3), ("quadrangulate", 0.35), ("quality", 0.9))
+STAGES = (("symmetry", 0.05), ("field", 0.1), ("quadrangulate", 0.35), ("quality", 0.9))
 
 
 @dataclass
@@ -82,8 +82,9 @@ class PipelineOutput:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def compute_field(mesh: TriMesh, request: FieldRequest) -> FrameField:
-    """Frame field of a loaded mesh by the named method, with its singular vertices and its provenance."""
+def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = True) -> FrameField:
+    """Frame field of a loaded mesh by the named method, with its provenance and (unless ``singularities`` is
+    False, for a field that is changed before use) its singular vertices."""
     if request.method not in METHODS:
         raise MeshError("invalid_parameter", f"Unknown field method '{request.method}'; use one of {', '.join(METHODS)}.")
     if request.method == "curvature":
@@ -102,7 +103,8 @@ def compute_field(mesh: TriMesh, request: FieldRequest) -> FrameField:
         })
     ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device)
     ff.provenance["requested"] = request.method
-    ff.singularities = field_singularities(mesh, ff)
+    if singularities:
+        ff.singularities = field_singularities(mesh, ff)
     return ff
 
 
@@ -132,17 +134,21 @@ def run(
         progress(name, stages[name])
         return time.perf_counter()
 
-    t = stage("field")
-    ff = given_field if given_field is not None else compute_field(mesh, field_request)
-    timings["field"] = time.perf_counter() - t
     if quad_request is None:
+        t = stage("field")
+        ff = given_field if given_field is not None else compute_field(mesh, field_request)
+        timings["field"] = time.perf_counter() - t
         return PipelineOutput(ff, timings=timings)
 
-    t = stage("symmetry")
+    t = stage("symmetry")  # first: a field that will be mirror-averaged needs no singular vertices of its own
     symmetry = find_symmetry(mesh, quad_request.symmetry)
-    if symmetry.plane is not None and given_field is None:
-        ff = mirrored_field(mesh, ff, symmetry.plane)
     timings["symmetry"] = time.perf_counter() - t
+    t = stage("field")
+    averaged = symmetry.plane is not None and given_field is None
+    ff = given_field if given_field is not None else compute_field(mesh, field_request, singularities=not averaged)
+    if averaged:
+        ff = mirrored_field(mesh, ff, symmetry.plane)
+    timings["field"] = time.perf_counter() - t
 
     t = stage("quadrangulate")
     res = _quadrangulate(mesh, ff, quad_request, symmetry)

@@ -14,8 +14,8 @@ and nothing depends on a choice that rounding noise could flip: the result is co
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from core.fields.frame_field import line_angle_deg
 from core.mesh import edge_topology, face_frames
 
 
@@ -39,30 +39,60 @@ def smooth_frames(
     f = np.concatenate([pairs[:, 0], pairs[:, 1]])
     g = np.concatenate([pairs[:, 1], pairs[:, 0]])
     k = np.concatenate([axis, axis])
-    cos = np.clip((normal[g] * normal[f]).sum(axis=1), -1.0, 1.0)[:, None]
-    sin = (np.cross(normal[g], normal[f]) * k).sum(axis=1)[:, None]
+    cos = np.clip((normal[g] * normal[f]).sum(axis=1), -1.0, 1.0)
+    sin = (np.cross(normal[g], normal[f]) * k).sum(axis=1)
     count = np.maximum(np.bincount(f, minlength=len(faces)), 1)[:, None]
 
-    def carried(x: np.ndarray) -> np.ndarray:  # Rodrigues: rotate x[g] about k taking normal[g] to normal[f]
-        y = x[g]
-        return y * cos + np.cross(k, y) * sin + k * (k * y).sum(axis=1, keepdims=True) * (1.0 - cos)
-
-    ff = np.concatenate([f, f])
-    for _ in range(passes):
-        ug, vg, uf, vf = carried(u), carried(v), u[f], v[f]
-        steps_u, steps_v = [], []
-        for a, b in ((ug, vg), (vg, ug)):  # both orderings, each by how well it matches (a tie blends them)
-            a = a * np.where((a * uf).sum(axis=1) < 0, -1.0, 1.0)[:, None]
-            b = b * np.where((b * vf).sum(axis=1) < 0, -1.0, 1.0)[:, None]
-            trust = np.clip(1.0 - (line_angle_deg(uf, a) + line_angle_deg(vf, b)) / 90.0, 0.0, 1.0)[:, None]
-            steps_u.append(trust * (a - uf))
-            steps_v.append(trust * (b - vf))
-        u = u + weight * _sums(ff, np.concatenate(steps_u), len(u)) / count
-        v = v + weight * _sums(ff, np.concatenate(steps_v), len(v)) / count
+    u, v = _passes(f, g, k, cos, sin, count.astype(np.float64), u, v, int(passes), float(weight))
     return u, v
 
 
-def _sums(index: np.ndarray, rows: np.ndarray, size: int) -> np.ndarray:
-    """(size, d) sums of ``rows`` by ``index``, added in row order (as ``np.add.at`` adds them, several times faster)."""
-    return np.stack([np.bincount(index, weights=rows[:, c], minlength=size) for c in range(rows.shape[1])], axis=1)
+@njit(cache=True)
+def _line_angle_deg(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
+    """core.fields.frame_field.line_angle_deg of one pair of 3-vectors."""
+    na = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    nb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+    c = abs(a0 * b0 + a1 * b1 + a2 * b2) / max(na * nb, 1e-300)
+    return np.degrees(np.arccos(min(max(c, 0.0), 1.0)))
 
+
+@njit(cache=True)
+def _passes(f, g, k, cos, sin, count, u, v, passes, weight):
+    """The smoothing passes over the (f <- g) pairs: frame g carried about k onto face f (Rodrigues), matched in
+    both orderings (each by its trust) and added to f's step; then every face moves ``weight`` of its mean step.
+    The sums run in the order of the vectorised formula's, so the result is the same to the bit."""
+    n = u.shape[0]
+    carried = np.empty((f.shape[0], 2, 3))
+    for _ in range(passes):
+        for e in range(f.shape[0]):
+            c, s, ge = cos[e], sin[e], g[e]
+            k0, k1, k2 = k[e, 0], k[e, 1], k[e, 2]
+            for w in range(2):
+                x0, x1, x2 = (u[ge, 0], u[ge, 1], u[ge, 2]) if w == 0 else (v[ge, 0], v[ge, 1], v[ge, 2])
+                kx = k0 * x0 + k1 * x1 + k2 * x2
+                carried[e, w, 0] = x0 * c + (k1 * x2 - k2 * x1) * s + k0 * kx * (1.0 - c)
+                carried[e, w, 1] = x1 * c + (k2 * x0 - k0 * x2) * s + k1 * kx * (1.0 - c)
+                carried[e, w, 2] = x2 * c + (k0 * x1 - k1 * x0) * s + k2 * kx * (1.0 - c)
+        step_u = np.zeros((n, 3))
+        step_v = np.zeros((n, 3))
+        for swap in range(2):  # both orderings, each by how well it matches (a tie blends them)
+            for e in range(f.shape[0]):
+                fe = f[e]
+                a0, a1, a2 = carried[e, swap, 0], carried[e, swap, 1], carried[e, swap, 2]
+                b0, b1, b2 = carried[e, 1 - swap, 0], carried[e, 1 - swap, 1], carried[e, 1 - swap, 2]
+                u0, u1, u2, v0, v1, v2 = u[fe, 0], u[fe, 1], u[fe, 2], v[fe, 0], v[fe, 1], v[fe, 2]
+                if a0 * u0 + a1 * u1 + a2 * u2 < 0:
+                    a0, a1, a2 = -a0, -a1, -a2
+                if b0 * v0 + b1 * v1 + b2 * v2 < 0:
+                    b0, b1, b2 = -b0, -b1, -b2
+                angles = _line_angle_deg(u0, u1, u2, a0, a1, a2) + _line_angle_deg(v0, v1, v2, b0, b1, b2)
+                trust = min(max(1.0 - angles / 90.0, 0.0), 1.0)
+                step_u[fe, 0] += trust * (a0 - u0)
+                step_u[fe, 1] += trust * (a1 - u1)
+                step_u[fe, 2] += trust * (a2 - u2)
+                step_v[fe, 0] += trust * (b0 - v0)
+                step_v[fe, 1] += trust * (b1 - v1)
+                step_v[fe, 2] += trust * (b2 - v2)
+        u = u + weight * step_u / count
+        v = v + weight * step_v / count
+    return u, v

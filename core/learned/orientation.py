@@ -129,11 +129,11 @@ def vote(rotations: np.ndarray) -> tuple[np.ndarray, float]:
 def chamfer_to_bank(points: np.ndarray, bank: np.ndarray) -> float:
     """Symmetric Chamfer distance of (P, 3) points to the nearest of (M, Q, 3) point sets; the
     :data:`BANK_SHORTLIST` nearest by a first pass (every fourth bank sample to the points) are
-    compared in full."""
+    compared in full. The first pass runs on torch's threads (a job alone on an idle machine gets every core)."""
     from scipy.spatial import cKDTree
 
     tree = cKDTree(points)
-    coarse = tree.query(bank[:, ::4].reshape(-1, 3))[0].reshape(len(bank), -1).mean(axis=1)
+    coarse = tree.query(bank[:, ::4].reshape(-1, 3), workers=torch.get_num_threads())[0].reshape(len(bank), -1).mean(axis=1)
     best = np.inf
     for i in np.argsort(coarse)[:BANK_SHORTLIST]:
         there = tree.query(bank[i])[0].mean()
