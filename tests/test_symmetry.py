@@ -149,15 +149,18 @@ def test_a_half_that_stops_short_of_the_plane_is_detected_and_its_hole_filled(bl
     result = quadrangulate(half.mesh, restricted(compute_field(blob, FieldRequest("curvature")), half), target_faces=500)
     none = np.zeros((0, 3))
     assert not stops_short(result.vertices, result.quads, plane, none)
-    V, Q, welded = mirror_weld(result.vertices, result.quads, plane)
-    assert welded > 0 and len(Q) == 2 * len(result.quads) and topology_report(Q, len(V))["closed"]
+    weld = mirror_weld(result.vertices, result.quads, plane)
+    V, Q = weld.vertices, weld.quads
+    assert weld.welded_vertices > 0 and len(Q) == 2 * len(result.quads) and topology_report(Q, len(V))["closed"]
+    assert weld.topology == topology_report(Q, len(V))
     # without the quads at one welded vertex, the half stops short of the plane there
     at_plane = np.nonzero(np.abs(plane.signed_distance(result.vertices)) < 1e-9)[0][0]
     notched = result.quads[~(result.quads == at_plane).any(axis=1)]
     assert stops_short(result.vertices, notched, plane, none)
-    V, Q, _ = mirror_weld(result.vertices, notched, plane)
+    weld = mirror_weld(result.vertices, notched, plane)
+    V, Q = weld.vertices, weld.quads
     assert not topology_report(Q, len(V))["closed"]
-    V, Q, holes = _with_gaps_filled(blob, V, Q)
+    V, Q, holes, _ = _with_gaps_filled(blob, V, Q)
     assert holes["holes_filled"] == 1 and topology_report(Q, len(V))["closed"]
 
 

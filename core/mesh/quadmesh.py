@@ -41,8 +41,10 @@ def valences(quads: np.ndarray, num_vertices: int) -> np.ndarray:
 
 def irregular_vertices(quads: np.ndarray, num_vertices: int) -> dict[int, np.ndarray]:
     """Interior vertices with valence != 4 and boundary vertices with valence not in (2, 3), by valence."""
-    val = valences(quads, num_vertices)
-    bnd = boundary_vertices(quads, num_vertices)
+    edges, counts = quad_edges(quads)  # once, for the valences and the boundary
+    val = np.bincount(edges.ravel(), minlength=num_vertices)
+    bnd = np.zeros(num_vertices, dtype=bool)
+    bnd[edges[counts == 1].ravel()] = True
     used = np.zeros(num_vertices, dtype=bool)
     used[quads.ravel()] = True
     irregular = used & np.where(bnd, (val != 3) & (val != 2), val != 4)

@@ -87,8 +87,8 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     report["reoriented_quads"] = int(wrong.sum())
     quads = quads.copy()
     quads[wrong] = quads[wrong][:, ::-1]
-    vertices, quads, report["holes"] = _closed_holes(tri_vertices, tri_faces, vertices, quads)
-    report.update(topology_report(quads, len(vertices)))
+    vertices, quads, report["holes"], topology = _closed_holes(tri_vertices, tri_faces, vertices, quads)
+    report.update(topology)
     return vertices, quads, report
 
 
@@ -101,18 +101,19 @@ def _without_fragments(tri_vertices, tri_faces, vertices, quads, nearest_triangl
     return vertices, quads, nearest_triangle, fragments.to_dict()
 
 
-def _closed_holes(tri_vertices, tri_faces, vertices, quads) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Holes filled where that keeps the mesh manifold and consistently oriented; else unchanged."""
+def _closed_holes(tri_vertices, tri_faces, vertices, quads) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+    """Holes filled where that keeps the mesh manifold and consistently oriented; else unchanged.
+    Returns the quad mesh, the holes' report and the mesh's :func:`topology_report`."""
     before = topology_report(quads, len(vertices))
     if before["closed"]:
-        return vertices, quads, {"holes_found": 0, "holes_filled": 0, "hole_sizes": [], "odd_holes_paired": 0, "holes_left": []}
+        return vertices, quads, {"holes_found": 0, "holes_filled": 0, "hole_sizes": [], "odd_holes_paired": 0, "holes_left": []}, before
     if not (before["manifold_edges"] and before["consistently_oriented"]):
-        return vertices, quads, {"holes_found": None, "holes_filled": 0, "skipped": "the extracted quads are not manifold and consistently oriented"}
+        return vertices, quads, {"holes_found": None, "holes_filled": 0, "skipped": "the extracted quads are not manifold and consistently oriented"}, before
     filled_v, filled_q, holes = fill_holes(tri_vertices, tri_faces, vertices, quads)
     after = topology_report(filled_q, len(filled_v))
     if not (after["manifold_edges"] and after["consistently_oriented"]):
-        return vertices, quads, {**holes, "holes_filled": 0, "hole_sizes": [], "skipped": "filling would break manifoldness or orientation"}
-    return filled_v, filled_q, holes
+        return vertices, quads, {**holes, "holes_filled": 0, "hole_sizes": [], "skipped": "filling would break manifoldness or orientation"}, before
+    return filled_v, filled_q, holes, after
 
 
 def _disagreeing_components(tv: np.ndarray, t: np.ndarray, vertices: np.ndarray, quads: np.ndarray) -> np.ndarray:

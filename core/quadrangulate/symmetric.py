@@ -16,6 +16,7 @@ between the halves is filled with quads, and those few quads are the only ones w
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,12 +51,21 @@ CUT_ROUNDS = 3
 INPUT_BOUNDARY_EDGES = 3.0
 
 
-def mirror_weld(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> tuple[np.ndarray, np.ndarray, int]:
+@dataclass
+class Weld:
+    """The welded whole: vertices (k',3), quads (2q,4), how many vertices the halves share, its topology_report."""
+
+    vertices: np.ndarray
+    quads: np.ndarray
+    welded_vertices: int
+    topology: dict
+
+
+def mirror_weld(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> Weld:
     """The half quad mesh and its mirror image, sharing the half's boundary vertices on the plane.
 
-    Inputs: vertices (k,3), quads (q,4) of the half. Outputs: vertices (k',3), quads (2q,4), and the
-    number of welded vertices. MeshError('symmetry_failed') when the halves do not join into a
-    manifold, consistently oriented mesh along the plane.
+    Inputs: vertices (k,3), quads (q,4) of the half. Output: the :class:`Weld`. MeshError('symmetry_failed')
+    when the halves do not join into a manifold, consistently oriented mesh along the plane.
     """
     V = np.array(vertices, np.float64)
     Q = np.asarray(quads, np.int64)
@@ -72,7 +82,7 @@ def mirror_weld(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> 
     if not (whole["manifold_edges"] and whole["consistently_oriented"]) or whole["boundary_edges"] != 2 * (half["boundary_edges"] - plane_edges):
         raise MeshError("symmetry_failed", "The half's quads do not meet the mirror plane in a row of edges, so the two halves "
                                            "cannot be welded into one mesh.")
-    return vertices_out, quads_out, int(on_plane.sum())
+    return Weld(vertices_out, quads_out, int(on_plane.sum()), whole)
 
 
 def stops_short(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane, input_boundary: np.ndarray) -> bool:
@@ -117,10 +127,10 @@ def quadrangulate_symmetric(
         if not gap:
             break
     t = time.perf_counter()
-    vertices, quads, welded = mirror_weld(result.vertices, result.quads, plane)
-    holes = None
+    weld = mirror_weld(result.vertices, result.quads, plane)
+    vertices, quads, topology, holes = weld.vertices, weld.quads, weld.topology, None
     if gap:
-        vertices, quads, holes = _with_gaps_filled(mesh, vertices, quads)
+        vertices, quads, holes, topology = _with_gaps_filled(mesh, vertices, quads)
     report = dict(result.report)
     irregular = irregular_vertices(quads, len(vertices))
     report.update(
@@ -131,9 +141,9 @@ def quadrangulate_symmetric(
         flipped_triangles=2 * int(report["flipped_triangles"]),
         sizes={**report["sizes"], "target_faces": target_faces, "expected_quads": 2.0 * report["sizes"]["expected_quads"],
                "quads": int(len(quads))},
-        checks={**report["checks"], **topology_report(quads, len(vertices))},
+        checks={**report["checks"], **topology},
         timings={**report["timings"], "mirror": round(time.perf_counter() - t, 4)},
-        mirror={"half_faces": int(half.mesh.num_faces), "half_quads": int(len(result.quads)), "welded_vertices": welded,
+        mirror={"half_faces": int(half.mesh.num_faces), "half_quads": int(len(result.quads)), "welded_vertices": weld.welded_vertices,
                 "attempts": attempts, "gaps_filled": 0 if holes is None else holes["holes_filled"]},
     )
     return QuadResult(vertices, quads, report)
@@ -216,9 +226,10 @@ def _quad_edges(mesh: TriMesh, A: np.ndarray, scale: float | None, target_faces:
     return np.sqrt(np.abs(np.linalg.det(A))) * global_scale(A, mesh.frames.area, target_faces, scale)
 
 
-def _with_gaps_filled(mesh: TriMesh, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The welded mesh with the holes its gaps at the plane left filled by quads (core.quadrangulate.holes);
-    the filled quads are the only ones without a mirror image. MeshError('symmetry_failed') when a hole stays."""
+def _with_gaps_filled(mesh: TriMesh, vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+    """The welded mesh with the holes its gaps at the plane left filled by quads (core.quadrangulate.holes),
+    with the fill's report and its topology_report; the filled quads are the only ones without a mirror image.
+    MeshError('symmetry_failed') when a hole stays."""
     from core.quadrangulate.holes import fill_holes
 
     filled_v, filled_q, holes = fill_holes(mesh.vertices, mesh.faces, vertices, quads)
@@ -226,7 +237,7 @@ def _with_gaps_filled(mesh: TriMesh, vertices: np.ndarray, quads: np.ndarray) ->
     if holes["holes_left"] or not (topo["manifold_edges"] and topo["consistently_oriented"]):
         raise MeshError("symmetry_failed", "The half's quads stop short of the mirror plane, and the hole that leaves "
                                            "between the two halves could not be closed.")
-    return filled_v, filled_q, holes
+    return filled_v, filled_q, holes, topo
 
 
 def _sizes(scale: float | None, target_faces: int | None, factor: float) -> dict:

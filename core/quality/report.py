@@ -77,7 +77,7 @@ def sample_surface(vertices: np.ndarray, triangles: np.ndarray, count: int, seed
     flip = r1 + r2 > 1
     r1[flip], r2[flip] = 1 - r1[flip], 1 - r2[flip]
     points = v0[tri] + r1[:, None] * (v1[tri] - v0[tri]) + r2[:, None] * (v2[tri] - v0[tri])
-    used = np.unique(triangles)
+    used = np.flatnonzero(np.bincount(triangles.ravel(), minlength=len(vertices)))  # np.unique's, in linear time
     if len(used) > count:
         used = rng.choice(used, size=count, replace=False)
     return np.concatenate([points, np.unique(vertices[used], axis=0)])
