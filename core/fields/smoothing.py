@@ -60,7 +60,8 @@ def _line_angle_deg(a0: float, a1: float, a2: float, b0: float, b1: float, b2: f
 def _passes(f, g, k, cos, sin, count, u, v, passes, weight):
     """The smoothing passes over the (f <- g) pairs: frame g carried about k onto face f (Rodrigues), matched in
     both orderings (each by its trust) and added to f's step; then every face moves ``weight`` of its mean step.
-    The sums run in the order of the vectorised formula's, so the result is the same to the bit."""
+    A face's steps are added in a fixed order (all pairs in one ordering, then in the other), so the result is
+    deterministic."""
     n = u.shape[0]
     carried = np.empty((f.shape[0], 2, 3))
     for _ in range(passes):
