@@ -40,7 +40,7 @@ METHODS = ("learned", "curvature", "gt-field")
 T40_FACES = 40000
 
 
-def _load(path: Path):
+def load_sample(path: Path):
     from core.mesh import TriMesh
 
     with np.load(path, allow_pickle=False) as z:
@@ -96,7 +96,7 @@ def score_sample(job: tuple[str, dict | None]) -> dict:
     torch.set_num_threads(1)
     from training.evaluate import layout_faces
 
-    mesh, expert, pose = _load(path)
+    mesh, expert, pose = load_sample(path)
     row = {"sample": path.name, "pose_source": pose, "faces": {"8k": mesh.num_faces}, "seconds": {}}
     t0 = time.perf_counter()
     res: dict = {"8k": {}, "40k": {}}
