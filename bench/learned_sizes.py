@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # noqa: E402 (core/ of this checkout)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # core/ of this checkout
 
 from layout_table import load_sample, t40_mesh  # noqa: E402
 
@@ -49,11 +49,16 @@ def sample_row(path: str) -> tuple[str, list[float]]:
 
     mesh, expert, _ = load_sample(Path(path))
     model, _ = infer.load_checkpoint(None)
-    smooth = lambda m, u, v: smooth_frames(m.vertices, m.faces, u, v, infer.SMOOTHING_PASSES, infer.SMOOTHING_WEIGHT)  # noqa: E731
+    expert_quads: dict[int, float] = {}  # the expert field's expected quads, once per mesh
+
+    def smooth(m, u, v):
+        return smooth_frames(m.vertices, m.faces, u, v, infer.SMOOTHING_PASSES, infer.SMOOTHING_WEIGHT)
 
     def ratio(m, u, v) -> float:
-        gt = gt_field(m.vertices, m.faces, *expert)
-        return _expected(m, u, v) / _expected(m, gt.u, gt.v)
+        if id(m) not in expert_quads:
+            gt = gt_field(m.vertices, m.faces, *expert)
+            expert_quads[id(m)] = _expected(m, gt.u, gt.v)
+        return _expected(m, u, v) / expert_quads[id(m)]
 
     own = ratio(mesh, *smooth(mesh, *infer.predict(model, mesh.vertices, mesh.faces)))
     T40 = t40_mesh(expert)

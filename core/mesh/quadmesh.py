@@ -27,24 +27,30 @@ def quad_edges(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def boundary_vertices(quads: np.ndarray, num_vertices: int) -> np.ndarray:
-    edges, counts = quad_edges(quads)
+    """(n,) whether each vertex is on an edge of one quad."""
+    return _boundary_of(*quad_edges(quads), num_vertices)
+
+
+def valences(quads: np.ndarray, num_vertices: int) -> np.ndarray:
+    """Number of edges at each vertex."""
+    return _valences_of(quad_edges(quads)[0], num_vertices)
+
+
+def _boundary_of(edges: np.ndarray, counts: np.ndarray, num_vertices: int) -> np.ndarray:
     mask = np.zeros(num_vertices, dtype=bool)
     mask[edges[counts == 1].ravel()] = True
     return mask
 
 
-def valences(quads: np.ndarray, num_vertices: int) -> np.ndarray:
-    """Number of edges at each vertex."""
-    edges, _ = quad_edges(quads)
+def _valences_of(edges: np.ndarray, num_vertices: int) -> np.ndarray:
     return np.bincount(edges.ravel(), minlength=num_vertices)
 
 
 def irregular_vertices(quads: np.ndarray, num_vertices: int) -> dict[int, np.ndarray]:
     """Interior vertices with valence != 4 and boundary vertices with valence not in (2, 3), by valence."""
     edges, counts = quad_edges(quads)  # once, for the valences and the boundary
-    val = np.bincount(edges.ravel(), minlength=num_vertices)
-    bnd = np.zeros(num_vertices, dtype=bool)
-    bnd[edges[counts == 1].ravel()] = True
+    val = _valences_of(edges, num_vertices)
+    bnd = _boundary_of(edges, counts, num_vertices)
     used = np.zeros(num_vertices, dtype=bool)
     used[quads.ravel()] = True
     irregular = used & np.where(bnd, (val != 3) & (val != 2), val != 4)

@@ -70,7 +70,7 @@ def mirror_weld(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane) -> 
     V = np.array(vertices, np.float64)
     Q = np.asarray(quads, np.int64)
     d = plane.signed_distance(V)
-    on_plane = _on_plane(V, Q, plane)
+    on_plane = boundary_vertices(Q, len(V)) & _near_plane(V, plane, median_edge_length(V, Q))
     V[on_plane] -= d[on_plane, None] * plane.normal
     image = np.arange(len(V))
     off = np.nonzero(~on_plane)[0]
@@ -89,19 +89,21 @@ def stops_short(vertices: np.ndarray, quads: np.ndarray, plane: MirrorPlane, inp
     """Whether the half's quads leave a gap to the plane somewhere: a boundary vertex that is neither on the
     plane nor within INPUT_BOUNDARY_EDGES quad edges of the input's own boundary points (b,3)."""
     V, Q = np.asarray(vertices, np.float64), np.asarray(quads, np.int64)
-    loose = boundary_vertices(Q, len(V)) & ~_on_plane(V, Q, plane)
+    edge = median_edge_length(V, Q)
+    loose = boundary_vertices(Q, len(V)) & ~_near_plane(V, plane, edge)
     if not loose.any():
         return False
     if len(input_boundary) == 0:
         return True
     from scipy.spatial import cKDTree
 
-    return bool((cKDTree(input_boundary).query(V[loose])[0] > INPUT_BOUNDARY_EDGES * median_edge_length(V, Q)).any())
+    return bool((cKDTree(input_boundary).query(V[loose])[0] > INPUT_BOUNDARY_EDGES * edge).any())
 
 
-def _on_plane(V: np.ndarray, Q: np.ndarray, plane: MirrorPlane) -> np.ndarray:
-    """(k,) the boundary vertices within WELD_EDGE_SHARE quad edges of the plane."""
-    return boundary_vertices(Q, len(V)) & (np.abs(plane.signed_distance(V)) <= WELD_EDGE_SHARE * median_edge_length(V, Q))
+def _near_plane(V: np.ndarray, plane: MirrorPlane, edge: float) -> np.ndarray:
+    """(k,) the vertices within WELD_EDGE_SHARE quad edges (of length ``edge``) of the plane; the boundary
+    vertices among them are the ones the weld shares between the halves."""
+    return np.abs(plane.signed_distance(V)) <= WELD_EDGE_SHARE * edge
 
 
 def quadrangulate_symmetric(
