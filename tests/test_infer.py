@@ -21,6 +21,7 @@ from core.learned.infer import (
 )
 from core.learned.network import FrameFieldNet
 from core.mesh import MeshError, TriMesh, face_frames, validate
+from core.mesh.rotation import axis_rotation, turned_onto
 
 torch.set_num_threads(1)
 
@@ -123,6 +124,36 @@ def test_transfer_skips_a_closer_face_that_faces_the_other_way():
     assert np.all(target.frames.n[:, 2] < -0.99)
     ff = transfer(src_V, src_F, src_u, src_u, target)
     assert np.allclose(ff.u, [0.0, 1.0, 0.0])
+
+
+def test_transfer_keeps_the_frame_length_on_a_tilted_target():
+    # the source square lies flat, the target is the same square tilted 30° about x: a projection
+    # would shorten the y-vector to cos 30°, the turn keeps its length and lays it in the target plane
+    V, F = grid(4, 4, quads=False)
+    tilt = axis_rotation(np.array([1.0, 0.0, 0.0]), np.radians(30.0))
+    target = TriMesh(V @ tilt.T, F)
+    src_v = np.tile([0.0, 1.0, 0.0], (len(F), 1))
+    ff = transfer(V, F, src_v, src_v, target)
+    assert np.allclose(np.linalg.norm(ff.u, axis=1), 1.0)
+    assert np.allclose(ff.u, tilt @ [0.0, 1.0, 0.0])
+
+
+def test_turned_onto_keeps_length_and_lands_in_the_target_plane():
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(50, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = rng.normal(size=(50, 3))
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b[0] = -a[0]  # opposite normals: projected instead
+    t = np.cross(a, rng.normal(size=(50, 3)))  # tangent to a
+    out = turned_onto(t, a, b)
+    assert np.allclose(np.einsum("ij,ij->i", out, b), 0.0, atol=1e-12)
+    assert np.allclose(np.linalg.norm(out[1:], axis=1), np.linalg.norm(t[1:], axis=1))
+    assert np.allclose(turned_onto(t, a, a), t)
+    # the same turn for every vector of a face: angles between tangent vectors are kept
+    s = np.cross(a, rng.normal(size=(50, 3)))
+    cos = lambda x, y: np.einsum("ij,ij->i", x, y) / np.linalg.norm(x, axis=1) / np.linalg.norm(y, axis=1)
+    assert np.allclose(cos(turned_onto(t, a, b), turned_onto(s, a, b))[1:], cos(t, s)[1:])
 
 
 def test_shipped_checkpoint_loads_and_is_small():

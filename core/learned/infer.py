@@ -24,6 +24,7 @@ from core.learned.device import inference_device
 from core.learned.network import FrameFieldNet, prepare
 from core.learned.orientation import Axes, resolve_axes
 from core.mesh import MeshError, TriMesh, face_frames
+from core.mesh.rotation import turned_onto
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "default.pt"
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
@@ -96,6 +97,9 @@ def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, devic
 def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: np.ndarray, mesh: TriMesh) -> FrameField:
     """Per-face world vectors on a source mesh -> a FrameField on ``mesh`` by closest point.
 
+    Each vector is turned from its source face's plane onto the target face's plane
+    (:func:`core.mesh.rotation.turned_onto`), so that tilted faces keep the frame's sizes.
+
     Where the closest source face faces another way (more than :data:`TRANSFER_MAX_TURN_DEG` off:
     across a thin part such as a finger, whose coarse resample lies a little off the fine surface),
     its frame would be projected to almost nothing; the nearest of the :data:`TRANSFER_CANDIDATES`
@@ -119,7 +123,8 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
         agrees = (src.n[near] * frames.n[turned][:, None, :]).sum(axis=2) >= min_cos
         found = agrees.any(axis=1)
         idx[turned[found]] = near[found, np.argmax(agrees[found], axis=1)]
-    return FrameField.from_world(frames, u[idx], v[idx])
+    n_src = src.n[idx]
+    return FrameField.from_world(frames, turned_onto(u[idx], n_src, frames.n), turned_onto(v[idx], n_src, frames.n))
 
 
 def learned_field(

@@ -58,3 +58,25 @@ def chordal_mean(rotations: np.ndarray) -> np.ndarray:
     U, _, Vt = np.linalg.svd(rotations.mean(axis=0))
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
     return U @ D @ Vt
+
+
+def turned_onto(vectors: np.ndarray, normals_from: np.ndarray, normals_to: np.ndarray) -> np.ndarray:
+    """Each vector turned by the shortest rotation that takes its unit normal ``normals_from`` to ``normals_to``.
+
+    Inputs: ``vectors``, ``normals_from``, ``normals_to`` (n, 3); the normals of unit length.
+    Output: (n, 3), each vector's length kept. A tangent vector of one plane lands in the tangent
+    plane of the other, where a projection would shorten it by the cosine of the tilt. With
+    ``w = a × b`` and ``c = a · b`` (Rodrigues): ``v' = c v + w × v + w (w · v) / (1 + c)``. Where
+    the normals are (nearly) opposite the shortest turn is undefined, and the vector is projected
+    onto the target plane instead.
+    """
+    v = np.asarray(vectors, np.float64)
+    a, b = np.asarray(normals_from, np.float64), np.asarray(normals_to, np.float64)
+    w = np.cross(a, b)
+    c = np.einsum("ij,ij->i", a, b)
+    ok = c > -0.99
+    inv = np.where(ok, 1.0 / np.where(ok, 1.0 + c, 1.0), 0.0)
+    out = c[:, None] * v + np.cross(w, v) + w * (np.einsum("ij,ij->i", w, v) * inv)[:, None]
+    flat = v[~ok] - b[~ok] * np.einsum("ij,ij->i", v[~ok], b[~ok])[:, None]
+    out[~ok] = flat
+    return out
