@@ -138,6 +138,25 @@ def test_transfer_keeps_the_frame_length_on_a_tilted_target():
     assert np.allclose(ff.u, tilt @ [0.0, 1.0, 0.0])
 
 
+def test_transfer_interpolates_the_size_and_keeps_a_constant_one():
+    # sizes growing as exp(0.1 x) over a coarse grid: inside it, a finer grid's faces get the size
+    # at their own centres (linear in log size), not the size of the coarse face they lie on
+    V, F = grid(8, 8, quads=False)
+    src = face_frames(V, F)
+    size = np.exp(0.1 * src.p[:, 0])
+    u, v = np.zeros((len(F), 3)), np.zeros((len(F), 3))
+    u[:, 0], v[:, 1] = size, size
+    fine_V, fine_F = grid(16, 16, quads=False)
+    fine = TriMesh(fine_V * 0.5, fine_F)
+    ff = transfer(V, F, u, v, fine)
+    got = np.sqrt(np.linalg.norm(np.cross(ff.u, ff.v), axis=1))
+    inside = np.all((fine.frames.p[:, :2] > 1.0) & (fine.frames.p[:, :2] < 7.0), axis=1)
+    assert np.allclose(got[inside], np.exp(0.1 * fine.frames.p[inside, 0]), rtol=1e-9)
+    assert np.allclose(ff.u[:, 1:], 0.0) and np.allclose(ff.v[:, [0, 2]], 0.0)  # directions as they were
+    constant = transfer(V, F, np.tile([2.0, 0.0, 0.0], (len(F), 1)), np.tile([0.0, 3.0, 0.0], (len(F), 1)), fine)
+    assert np.allclose(constant.u, [2.0, 0.0, 0.0]) and np.allclose(constant.v, [0.0, 3.0, 0.0])
+
+
 def test_turned_onto_keeps_length_and_lands_in_the_target_plane():
     rng = np.random.default_rng(1)
     a = rng.normal(size=(50, 3))

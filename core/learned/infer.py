@@ -3,10 +3,10 @@
 Any input resolution: the mesh is resampled (isotropic remesh) to the network's
 training resolution unless it is already close to it, the network predicts a
 frame per resampled face, the frames are lightly smoothed (core.fields.smoothing: the
-network predicts each face on its own), and each input face takes the frame of the
-resampled face closest to its barycenter (one facing the same way), projected into its
-own tangent plane and expressed in its own local frame; on an input finer than the
-network's mesh the same smoothing then evens out the patches that one frame covers.
+network predicts each face on its own), and each input face takes the direction of the
+resampled face closest to its barycenter (one facing the same way), turned into its own
+tangent plane, with the size interpolated there (core.learned.transfer); on an input finer
+than the network's mesh the same smoothing then evens out the patches that one frame covers.
 """
 from __future__ import annotations
 
@@ -23,17 +23,13 @@ from core.learned.config import NetworkConfig
 from core.learned.device import inference_device
 from core.learned.network import FrameFieldNet, prepare
 from core.learned.orientation import Axes, resolve_axes
+from core.learned.transfer import transfer
 from core.mesh import MeshError, TriMesh, face_frames
-from core.mesh.rotation import turned_onto
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "default.pt"
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
 #: inputs within this factor of the network's face count are used as they are
 RESOLUTION_TOLERANCE = 1.35
-#: a source face whose normal is this far from the target face's does not give it its frame ...
-TRANSFER_MAX_TURN_DEG = 60.0
-#: ... when one of this many nearest source faces faces the same way
-TRANSFER_CANDIDATES = 16
 #: passes of neighbour averaging of the predicted frames, and how far each pass pulls a frame, picked on the
 #: validation split (the sweep's table is in docs/network.md; matching-weighted neighbours, see core.fields.smoothing)
 SMOOTHING_PASSES = 3
@@ -92,39 +88,6 @@ def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, devic
     out = model.to(device)(mi.to(device)).double().cpu().numpy() * mi.scale
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:])
-
-
-def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: np.ndarray, mesh: TriMesh) -> FrameField:
-    """Per-face world vectors on a source mesh -> a FrameField on ``mesh`` by closest point.
-
-    Each vector is turned from its source face's plane onto the target face's plane
-    (:func:`core.mesh.rotation.turned_onto`), so that tilted faces keep the frame's sizes.
-
-    Where the closest source face faces another way (more than :data:`TRANSFER_MAX_TURN_DEG` off:
-    across a thin part such as a finger, whose coarse resample lies a little off the fine surface),
-    its frame would be projected to almost nothing; the nearest of the :data:`TRANSFER_CANDIDATES`
-    source faces (by centroid) that faces the same way gives the frame instead.
-    """
-    import igl
-    from scipy.spatial import cKDTree
-
-    frames = mesh.frames
-    src_vertices = np.ascontiguousarray(src_vertices, np.float64)
-    src_faces = np.ascontiguousarray(src_faces, np.int64)
-    _, idx, _ = igl.point_mesh_squared_distance(np.ascontiguousarray(frames.p), src_vertices, src_faces)
-    idx = np.asarray(idx, np.int64)
-    src = face_frames(src_vertices, src_faces)
-    min_cos = np.cos(np.radians(TRANSFER_MAX_TURN_DEG))
-    turned = np.nonzero((src.n[idx] * frames.n).sum(axis=1) < min_cos)[0]
-    if len(turned):
-        k = min(TRANSFER_CANDIDATES, len(src_faces))
-        _, near = cKDTree(src.p).query(frames.p[turned], k=k)
-        near = np.asarray(near, np.int64).reshape(len(turned), k)
-        agrees = (src.n[near] * frames.n[turned][:, None, :]).sum(axis=2) >= min_cos
-        found = agrees.any(axis=1)
-        idx[turned[found]] = near[found, np.argmax(agrees[found], axis=1)]
-    n_src = src.n[idx]
-    return FrameField.from_world(frames, turned_onto(u[idx], n_src, frames.n), turned_onto(v[idx], n_src, frames.n))
 
 
 def learned_field(
