@@ -10,7 +10,9 @@ area / |det A| (core.quadrangulate.jacobian.expected_quads), is divided by that 
 field (§3.1, core.fields.gt) on the same mesh, so 1.0 means the expert's density. The sample's own
 8k mesh (the network's training distribution, no resample or transfer) is the first column; the last
 is the quad count the quadrangulator makes at the field's own sizes over Q's. The axes are declared
-(the bodies are upright), as in the layout table.
+(the bodies are upright), as in the layout table. The column "expert transferred" sends the expert's own
+field on the 8k resample through the same transfer to T40: what the transfer alone does to a field whose
+sizes are right on the coarse mesh.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # core/ of this ch
 
 from layout_table import load_sample, t40_mesh  # noqa: E402
 
-COLUMNS = ("own 8k", "resample raw", "resample smoothed", "T40 transferred", "T40 smoothed", "quads / Q's")
+COLUMNS = ("own 8k", "resample raw", "resample smoothed", "T40 transferred", "T40 smoothed", "quads / Q's", "expert transferred")
 UP, FORWARD = [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]
 
 
@@ -75,7 +77,10 @@ def sample_row(path: str) -> tuple[str, list[float]]:
     field = compute_field(T40, FieldRequest("learned", up=UP, forward=FORWARD))
     shipped = ratio(T40, field.u, field.v)
     quads = run(T40, FieldRequest(), QuadRequest(quality=False), given_field=field).quads
-    return Path(path).stem, [own, raw, smoothed, transferred, shipped, len(quads) / len(expert[1])]
+    coarse_expert = gt_field(V, F, *expert)
+    expert_moved = infer.transfer(V, F, coarse_expert.u, coarse_expert.v, T40)
+    return Path(path).stem, [own, raw, smoothed, transferred, shipped, len(quads) / len(expert[1]),
+                             ratio(T40, expert_moved.u, expert_moved.v)]
 
 
 def main() -> None:

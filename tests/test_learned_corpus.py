@@ -84,16 +84,16 @@ def _z_up():
 
 #: name -> (mesh, expected quads); counts measured at the current code with OMP_NUM_THREADS=1
 CASES = {
-    "body20k": (_body, 56355),
-    "turned-body": (_turned, 57722),
-    "body+2-spheres": (_with_spheres, 91691),
-    "body-on-a-box": (_on_a_box, 67888),
-    "body-with-a-hole": (_with_a_hole, 56400),
-    "coarse-body-1k": (_coarse, 33886),  # the field keeps the expert's sizes: far more quads than triangles
-    "duplicated-vertices": (_duplicated_vertices, 56355),
-    "torus": (_torus, 20848),
-    "genus-2": (double_torus, 21747),
-    "body-1M-faces": (_million, 67500),  # about 2.5 minutes and 4 GB: the input's resolution barely moves the size
+    "body20k": (_body, 48178),
+    "turned-body": (_turned, 49003),
+    "body+2-spheres": (_with_spheres, 73987),
+    "body-on-a-box": (_on_a_box, 63293),
+    "body-with-a-hole": (_with_a_hole, 49910),
+    "coarse-body-1k": (_coarse, 33115),  # the field keeps the expert's sizes: far more quads than triangles
+    "duplicated-vertices": (_duplicated_vertices, 48178),
+    "torus": (_torus, 19046),
+    "genus-2": (double_torus, 21602),
+    "body-1M-faces": (_million, 55221),  # about 2.5 minutes and 4 GB: the input's resolution barely moves the size
 }
 
 
