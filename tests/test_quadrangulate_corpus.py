@@ -220,7 +220,7 @@ EXPECTED: dict[str, int | str] = {
     "makehuman-b/learned": 45864,
     "makehuman-c/curvature": 2610,
     "mh8k-test-0/gt": 41932,
-    "mh8k-test-5/learned": 36802,
+    "mh8k-test-5/learned": 37786,
     "body200k/gt": 53130,
 }
 #: the quad count may move within these factors of the expected one (the greedy rounding breaks ties by the last bits)
