@@ -4,7 +4,7 @@
 
 For each sample of the split (every ``--every``-th), on the 40k remesh T40 of its expert mesh Q
 (bench/layout_table.py's recipe), the learned field is followed through core.learned.infer's steps:
-the network on the 8k resample (raw, then smoothed), the transfer to T40 and the smoothing there
+the network on the 8k resample (raw, then smoothed), the transfer to T40 (core.learned.transfer) and the smoothing there
 (the field the pipeline uses). At each step the field's expected quad count, sum over faces of
 area / |det A| (core.quadrangulate.jacobian.expected_quads), is divided by that of the expert's own
 field (§3.1, core.fields.gt) on the same mesh, so 1.0 means the expert's density. The sample's own
@@ -46,6 +46,7 @@ def sample_row(path: str) -> tuple[str, list[float]]:
     from core.fields.smoothing import smooth_frames
     from core.learned import infer
     from core.learned.orientation import resolve_axes
+    from core.learned.transfer import transfer
     from core.mesh import TriMesh
     from core.pipeline import FieldRequest, QuadRequest, compute_field, run
 
@@ -72,13 +73,13 @@ def sample_row(path: str) -> tuple[str, list[float]]:
     raw = ratio(resample, u, v)
     u, v = smooth(resample, u, v)
     smoothed = ratio(resample, u, v)
-    moved = infer.transfer(V, F, u, v, T40)
+    moved = transfer(V, F, u, v, T40)
     transferred = ratio(T40, moved.u, moved.v)
     field = compute_field(T40, FieldRequest("learned", up=UP, forward=FORWARD))
     shipped = ratio(T40, field.u, field.v)
     quads = run(T40, FieldRequest(), QuadRequest(quality=False), given_field=field).quads
     coarse_expert = gt_field(V, F, *expert)
-    expert_moved = infer.transfer(V, F, coarse_expert.u, coarse_expert.v, T40)
+    expert_moved = transfer(V, F, coarse_expert.u, coarse_expert.v, T40)
     return Path(path).stem, [own, raw, smoothed, transferred, shipped, len(quads) / len(expert[1]),
                              ratio(T40, expert_moved.u, expert_moved.v)]
 
