@@ -100,14 +100,15 @@ def test_prediction_scales_with_the_mesh(ckpt):
 
 
 def test_transfer_takes_the_closest_face():
-    # coarse 4×4 grid of unit cells whose u encodes the cell column; a finer grid of the same square
+    # coarse 4×4 grid of unit cells whose frame's direction encodes the cell column; a finer grid of the same square
     V, F = grid(4, 4, quads=False)
-    src_u = np.zeros((len(F), 3))
-    src_u[:, 0] = np.floor(face_frames(V, F).p[:, 0]) + 0.5
+    angle = 0.2 * np.floor(face_frames(V, F).p[:, 0])
+    src_u = np.stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)], 1)
+    src_v = np.stack([-np.sin(angle), np.cos(angle), np.zeros_like(angle)], 1)
     fine = TriMesh(grid(8, 8, quads=False)[0] * 0.5, grid(8, 8, quads=False)[1])
-    ff = transfer(V, F, src_u, src_u, fine)
-    assert np.allclose(ff.u[:, 0], np.floor(fine.frames.p[:, 0]) + 0.5)
-    assert np.allclose(ff.u[:, 1:], 0.0)
+    ff = transfer(V, F, src_u, src_v, fine)
+    assert np.allclose(np.arctan2(ff.u[:, 1], ff.u[:, 0]), 0.2 * np.floor(fine.frames.p[:, 0]))
+    assert np.allclose(ff.u[:, 2], 0.0) and np.allclose(np.linalg.norm(ff.u, axis=1), 1.0)
 
 
 def test_transfer_skips_a_closer_face_that_faces_the_other_way():
@@ -155,6 +156,19 @@ def test_transfer_interpolates_the_size_and_keeps_a_constant_one():
     assert np.allclose(ff.u[:, 1:], 0.0) and np.allclose(ff.v[:, [0, 2]], 0.0)  # directions as they were
     constant = transfer(V, F, np.tile([2.0, 0.0, 0.0], (len(F), 1)), np.tile([0.0, 3.0, 0.0], (len(F), 1)), fine)
     assert np.allclose(constant.u, [2.0, 0.0, 0.0]) and np.allclose(constant.v, [0.0, 3.0, 0.0])
+
+
+def test_transfer_sizes_a_nearly_degenerate_frame_as_the_quadrangulator_reads_it():
+    # one coarse face's v almost parallel to its u (the quadrangulator turns such a v square to u, keeping its
+    # length): its size is |u| |v|, not the sliver |u × v|, so neither it nor its neighbours change size
+    V, F = grid(8, 8, quads=False)
+    u, v = np.tile([1.0, 0.0, 0.0], (len(F), 1)), np.tile([0.0, 1.0, 0.0], (len(F), 1))
+    src = face_frames(V, F)
+    odd = int(np.argmin(np.linalg.norm(src.p[:, :2] - [4.3, 4.6], axis=1)))
+    v[odd] = [np.cos(0.01), np.sin(0.01), 0.0]
+    fine_V, fine_F = grid(16, 16, quads=False)
+    ff = transfer(V, F, u, v, TriMesh(fine_V * 0.5, fine_F))
+    assert np.allclose(np.linalg.norm(ff.u, axis=1), 1.0) and np.allclose(np.linalg.norm(ff.v, axis=1), 1.0)
 
 
 def test_turned_onto_keeps_length_and_lands_in_the_target_plane():

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.fields.frame_field import FrameField
+from core.fields.frame_matrices import MIN_SINE
 from core.mesh import TriMesh, face_frames
 from core.mesh.rotation import turned_onto
 from core.mesh.trimesh import FaceFrames
@@ -71,8 +72,15 @@ def _same_facing(src: FaceFrames, target: FaceFrames, idx: np.ndarray) -> np.nda
 
 
 def _log_sizes(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(m,) log of each frame's size, the square root of its area |u × v| (floored far below the median)."""
+    """(m,) log of each frame's size: the square root of its area as the quadrangulator reads it.
+
+    That is |u × v|, except for a frame whose sine is below ``core.fields.frame_matrices.MIN_SINE``:
+    there ``frame_matrices`` turns v square to u, so the area is |u| |v| (its area as given would be
+    almost nothing, and would shrink the sizes interpolated around it). Floored far below the median.
+    """
+    lengths = np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
     area = np.linalg.norm(np.cross(u, v), axis=1)
+    area = np.where(area >= MIN_SINE * lengths, area, lengths)
     floor = 1e-12 * max(float(np.median(area)), 1e-300)
     return 0.5 * np.log(np.maximum(area, floor))
 
