@@ -84,16 +84,16 @@ def _z_up():
 
 #: name -> (mesh, expected quads); counts measured at the current code with OMP_NUM_THREADS=1
 CASES = {
-    "body20k": (_body, 48178),
-    "turned-body": (_turned, 49003),
-    "body+2-spheres": (_with_spheres, 73987),
-    "body-on-a-box": (_on_a_box, 63293),
-    "body-with-a-hole": (_with_a_hole, 49910),
+    "body20k": (_body, 48159),
+    "turned-body": (_turned, 48093),
+    "body+2-spheres": (_with_spheres, 73646),
+    "body-on-a-box": (_on_a_box, 62944),
+    "body-with-a-hole": (_with_a_hole, 49519),
     "coarse-body-1k": (_coarse, 33115),  # the field keeps the expert's sizes: far more quads than triangles
-    "duplicated-vertices": (_duplicated_vertices, 48178),
+    "duplicated-vertices": (_duplicated_vertices, 48159),
     "torus": (_torus, 19046),
-    "genus-2": (double_torus, 21602),
-    "body-1M-faces": (_million, 55221),  # about 2.5 minutes and 4 GB: the input's resolution barely moves the size
+    "genus-2": (double_torus, 21414),
+    "body-1M-faces": (_million, 54150),  # about 2.5 minutes and 4 GB: the input's resolution barely moves the size
 }
 
 

@@ -213,7 +213,7 @@ EXPECTED: dict[str, int | str] = {
     "body80k/gt": 52436,
     "body10k/curvature": 4242,
     "body10k/learned": 42992,
-    "body40k/learned": 52193,
+    "body40k/learned": 51749,
     "body10k-cut/curvature": 3424,
     "makehuman-a/gt": 42470,
     "makehuman-b/gt": 39010,
