@@ -49,7 +49,8 @@ def transfer(src_vertices: np.ndarray, src_faces: np.ndarray, u: np.ndarray, v: 
     closest[replaced] = frames.p[replaced]  # the replacement face's point nearest to it, up to clamping
     n_src = src.n[idx]
     u_t, v_t = turned_onto(u[idx], n_src, frames.n), turned_onto(v[idx], n_src, frames.n)
-    scale = np.exp(interpolated_log_sizes(src_vertices, src_faces, src.area, u, v, idx, closest) - _log_sizes(u, v)[idx])
+    log_size = _log_sizes(u, v)
+    scale = np.exp(interpolated_log_sizes(src_vertices, src_faces, src.area, log_size, idx, closest) - log_size[idx])
     return FrameField.from_world(frames, u_t * scale[:, None], v_t * scale[:, None])
 
 
@@ -86,18 +87,20 @@ def _log_sizes(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def interpolated_log_sizes(
-    vertices: np.ndarray, faces: np.ndarray, face_area: np.ndarray, u: np.ndarray, v: np.ndarray, idx: np.ndarray, points: np.ndarray
+    vertices: np.ndarray, faces: np.ndarray, face_area: np.ndarray, log_size: np.ndarray, idx: np.ndarray, points: np.ndarray
 ) -> np.ndarray:
     """Log frame size of the source at ``points`` (k, 3), each on (or near) source face ``idx`` (k,).
 
-    The faces' log sizes are averaged onto the vertices (weighted by face area) and interpolated
-    linearly over face ``idx`` by the point's barycentric coordinates (clamped to the face).
+    Inputs: the source mesh (``vertices`` (n, 3), ``faces`` (m, 3), ``face_area`` (m,)) and its
+    frames' ``log_size`` (m,). The faces' log sizes are averaged onto the vertices (weighted by face
+    area) and interpolated linearly over face ``idx`` by the point's barycentric coordinates
+    (clamped to the face).
     """
     import igl
 
     corners = faces.ravel()
     weight = np.repeat(face_area, 3)
-    at_vertex = np.bincount(corners, weights=weight * np.repeat(_log_sizes(u, v), 3), minlength=len(vertices))
+    at_vertex = np.bincount(corners, weights=weight * np.repeat(log_size, 3), minlength=len(vertices))
     at_vertex /= np.maximum(np.bincount(corners, weights=weight, minlength=len(vertices)), 1e-300)
     tri = faces[idx]
     bary = igl.barycentric_coordinates(np.ascontiguousarray(points), *(np.ascontiguousarray(vertices[tri[:, i]]) for i in range(3)))
