@@ -52,16 +52,19 @@ def sample_row(path: str) -> tuple[str, list[float]]:
 
     mesh, expert, _ = load_sample(Path(path))
     model, _ = infer.load_checkpoint(None)
-    expert_quads: dict[int, float] = {}  # the expert field's expected quads, once per mesh
+    experts: dict[int, tuple[object, float]] = {}  # the expert field and its expected quads, once per mesh
 
     def smooth(m, u, v):
         return smooth_frames(m.vertices, m.faces, u, v, infer.SMOOTHING_PASSES, infer.SMOOTHING_WEIGHT)
 
-    def ratio(m, u, v) -> float:
-        if id(m) not in expert_quads:
+    def expert_on(m):
+        if id(m) not in experts:
             gt = gt_field(m.vertices, m.faces, *expert)
-            expert_quads[id(m)] = _expected(m, gt.u, gt.v)
-        return _expected(m, u, v) / expert_quads[id(m)]
+            experts[id(m)] = gt, _expected(m, gt.u, gt.v)
+        return experts[id(m)]
+
+    def ratio(m, u, v) -> float:
+        return _expected(m, u, v) / expert_on(m)[1]
 
     own = ratio(mesh, *smooth(mesh, *infer.predict(model, mesh.vertices, mesh.faces)))
     T40 = t40_mesh(expert)
@@ -78,7 +81,7 @@ def sample_row(path: str) -> tuple[str, list[float]]:
     field = compute_field(T40, FieldRequest("learned", up=UP, forward=FORWARD))
     shipped = ratio(T40, field.u, field.v)
     quads = run(T40, FieldRequest(), QuadRequest(quality=False), given_field=field).quads
-    coarse_expert = gt_field(V, F, *expert)
+    coarse_expert, _ = expert_on(resample)
     expert_moved = transfer(V, F, coarse_expert.u, coarse_expert.v, T40)
     return Path(path).stem, [own, raw, smoothed, transferred, shipped, len(quads) / len(expert[1]),
                              ratio(T40, expert_moved.u, expert_moved.v)]
