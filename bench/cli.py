@@ -1,11 +1,11 @@
 """The command line's own cost: `quadfield quad IN --field F.json` end to end against the same work in process.
 
-    .venv/bin/python bench/cli.py [--faces 40000] [--repeats 3]
+    .venv/bin/python bench/cli.py [--faces 40000] [--repeats 5]
 
 Writes the MakeHuman body T (a remesh of about --faces triangles) and its expert field F, then
-times, median of --repeats runs each: the CLI as a fresh process (interpreter start, imports,
-load, quadrangulate, write), and in this process load() + load_json() + quadrangulate() after one
-warm-up run. Prints both and their ratio; the goal is at most 1.2.
+times --repeats pairs, each run back to back: in this process load() + load_json() + quadrangulate()
+(after one warm-up run), and the CLI as a fresh process (interpreter start, imports, load,
+quadrangulate, write). Prints the medians and the median of the pairs' ratios; the goal is at most 1.2.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from timing import median_seconds
+from timing import paired_seconds
 
 from core.fields.frame_field import load_json, save_json
 from core.fields.gt import gt_field
@@ -50,17 +50,17 @@ def cli(mesh_path: Path, field_path: Path, out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--faces", type=int, default=40000)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         mesh_path, field_path = write_case(Path(tmp), args.faces)
         quads = in_process(mesh_path, field_path)  # warm-up: compiled kernels are cached for both paths
-        inside = median_seconds(lambda: in_process(mesh_path, field_path), args.repeats, warm_up=False)
-        outside = median_seconds(lambda: cli(mesh_path, field_path, Path(tmp) / "q.obj"), args.repeats, warm_up=False)
-    print(f"body of {args.faces} triangles, {quads} quads, median of {args.repeats}")
+        inside, outside, ratio = paired_seconds(lambda: in_process(mesh_path, field_path),
+                                                lambda: cli(mesh_path, field_path, Path(tmp) / "q.obj"), args.repeats)
+    print(f"body of {args.faces} triangles, {quads} quads, median of {args.repeats} pairs")
     print(f"in process (load + load_json + quadrangulate): {inside:.2f} s")
     print(f"quadfield quad --field (fresh process):         {outside:.2f} s")
-    print(f"ratio CLI / in process: {outside / inside:.2f} (goal <= 1.2)")
+    print(f"ratio CLI / in process (median of the pairs): {ratio:.2f} (goal <= 1.2)")
 
 
 if __name__ == "__main__":

@@ -16,3 +16,19 @@ def median_seconds(fn: Callable[[], object], repeats: int, warm_up: bool = True)
         fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times)
+
+
+def paired_seconds(first: Callable[[], object], second: Callable[[], object], repeats: int) -> tuple[float, float, float]:
+    """(median seconds of ``first``, of ``second``, median of the per-pair ratios second / first) over
+    ``repeats`` pairs, the two run back to back in each pair so that a change in the machine's load
+    reaches both alike."""
+    pairs = []
+    for _ in range(repeats):
+        times = []
+        for fn in (first, second):
+            t = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t)
+        pairs.append(times)
+    return (statistics.median(a for a, _ in pairs), statistics.median(b for _, b in pairs),
+            statistics.median(b / a for a, b in pairs))

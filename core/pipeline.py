@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,7 +19,11 @@ from core.fields.frame_field import FrameField
 from core.mesh import TriMesh
 from core.mesh.mirror_plane import SYMMETRY_MODES, SYMMETRY_RESIDUAL, MirrorPlane
 
-#: "auto": learned, or curvature where the mesh looks unlike a body (core.learned.orientation's likeness)
+if TYPE_CHECKING:  # the learned method imports torch; the curvature path and `quadfield quad --field` do not
+    from core.learned.orientation import Axes
+
+#: "auto": learned, or curvature where the mesh looks unlike a body or the orientation networks have no
+#: answer for it (core.learned.orientation's likeness and vote agreement)
 METHODS = ("auto", "learned", "curvature")
 #: the methods that need the network's checkpoint
 NETWORK_METHODS = ("auto", "learned")
@@ -91,21 +96,33 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
         return _curvature(mesh, request, {})  # it finds its singularities anyway
     from core.fields.singularities import field_singularities
     from core.learned.infer import learned_field
-    from core.learned.orientation import LIKENESS_THRESHOLD, resolve_axes
+    from core.learned.orientation import resolve_axes
 
     axes = resolve_axes(mesh, request.up, request.forward)
-    if request.method == "auto" and axes.body_likeness < LIKENESS_THRESHOLD:
-        return _curvature(mesh, request, {
-            "axes": axes.to_json(),
-            "fallback": f"The mesh looks unlike the bodies the network was trained on (body likeness "
-                        f"{axes.body_likeness:.2f}, below {LIKENESS_THRESHOLD}), so the curvature field was used; "
-                        "ask for method=learned to use the network anyway.",
-        })
+    fallback = _unknown_to_networks(axes) if request.method == "auto" else None
+    if fallback:
+        return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback})
     ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device)
     ff.provenance["requested"] = request.method
     if singularities:
         ff.singularities = field_singularities(mesh, ff)
     return ff
+
+
+def _unknown_to_networks(axes: Axes) -> str | None:
+    """Why method=auto should not use the network on this mesh, or None: it looks unlike the training
+    bodies (body likeness), or the orientation networks do not recognise its shape or pose (vote agreement)."""
+    from core.learned.orientation import LIKENESS_THRESHOLD, MIN_AGREEMENT
+
+    anyway = "so the curvature field was used; ask for method=learned to use the network anyway."
+    if axes.body_likeness < LIKENESS_THRESHOLD:
+        return (f"The mesh looks unlike the bodies the network was trained on (body likeness "
+                f"{axes.body_likeness:.2f}, below {LIKENESS_THRESHOLD}), {anyway}")
+    if axes.agreement < MIN_AGREEMENT:
+        return (f"The orientation networks have no answer for the mesh's shape or pose (no two of their four "
+                f"votes agree: agreement {axes.agreement:.2f}, below {MIN_AGREEMENT:g}; a body in a pose far from "
+                f"the training poses, or not a body), {anyway}")
+    return None
 
 
 def _curvature(mesh: TriMesh, request: FieldRequest, provenance: dict) -> FrameField:

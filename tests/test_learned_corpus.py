@@ -4,8 +4,9 @@ with as many pieces as the input, closed iff the input is.
 The rows are made in code from the MakeHuman body and simple shapes: upright and turned bodies, a body with
 separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a 1M-face body, a body with
 duplicated vertices, a torus (genus 1, not a body) and a genus-2 figure. With no method named (auto), a z-up
-body and a body on a box get the learned field in their own axes, and a cube and a sphere (far from any body)
-the curvature field.
+body and a body on a box get the learned field in their own axes, a cube and a sphere (far from any body)
+the curvature field, and so does the genus-2 figure, which lies as near the training bodies as the farthest
+test bodies but for which no two of the orientation networks' four votes agree.
 """
 from __future__ import annotations
 
@@ -117,11 +118,12 @@ AUTO_CASES = {
     "body-on-a-box": (_on_a_box, "learned", (0.0, 1.0, 0.0)),  # the pieces are sampled together
     "cube": (lambda: cube(16, quads=False), "curvature", None),
     "sphere": (lambda: sphere(4), "curvature", None),
+    "genus-2": (double_torus, "curvature", None),
 }
 
 
 @pytest.mark.parametrize("name", sorted(AUTO_CASES))
-def test_auto_picks_the_method_by_body_likeness(name):
+def test_auto_picks_the_method_by_body_likeness_and_vote_agreement(name):
     build, method, up = AUTO_CASES[name]
     mesh = validate(*build())
     out = run(mesh, FieldRequest("auto"), QuadRequest(quality=False))

@@ -7,6 +7,8 @@ from meshes import body_quads, torus
 
 from core.learned.orientation import (
     LIKENESS_THRESHOLD,
+    MIN_AGREEMENT,
+    Axes,
     resolve_axes,
     vote,
 )
@@ -68,7 +70,7 @@ def test_the_shipped_model_finds_a_turned_bodys_axes(body):
         truth = R.T  # the turned mesh back to the network's axes
         up_error = np.degrees(np.arccos(np.clip(est.up @ truth[1], -1, 1)))
         assert up_error < 10.0 and rotation_angles_deg(est.rotation, truth) < 15.0
-        assert est.body_likeness > LIKENESS_THRESHOLD and est.agreement > 0.5
+        assert est.body_likeness > LIKENESS_THRESHOLD and est.agreement == 1.0  # all four sign choices agree
 
 
 @pytest.mark.slow
@@ -92,6 +94,8 @@ def test_given_axes_win(body):
     other = resolve_axes(turned, forward=forward)
     assert other.source == "given forward, estimated up"
     assert np.degrees(np.arccos(np.clip(other.rotation[2] @ forward, -1, 1))) < 15.0
+    # the vote's agreement is the shape's, whatever axes the request declares
+    assert given.agreement == half.agreement == other.agreement == resolve_axes(turned).agreement
 
 
 @pytest.mark.slow
@@ -107,3 +111,18 @@ def test_auto_uses_curvature_on_a_non_body_and_says_so(body):
     on_body = compute_field(body, FieldRequest("auto"))
     assert on_body.provenance["method"] == "learned" and on_body.provenance["axes"]["source"] == "estimated"
     assert on_body.to_json()["provenance"]["axes"]["up"] == pytest.approx([0, 1, 0], abs=0.2)
+
+
+def _axes(likeness: float, agreement: float) -> Axes:
+    return Axes(np.eye(3), "estimated", likeness, 0.1, agreement)
+
+
+def test_auto_falls_back_where_the_mesh_is_unlike_a_body_or_no_two_votes_agree():
+    from core.pipeline import _unknown_to_networks
+
+    assert _unknown_to_networks(_axes(0.5, 1.0)) is None
+    assert _unknown_to_networks(_axes(0.5, MIN_AGREEMENT)) is None  # two of four agree: the network is used
+    far = _unknown_to_networks(_axes(LIKENESS_THRESHOLD / 2, 1.0))
+    assert far is not None and "body likeness" in far
+    torn = _unknown_to_networks(_axes(0.5, 0.25))
+    assert torn is not None and "no two of their four votes agree" in torn and "method=learned" in torn

@@ -9,7 +9,11 @@ its axes, :func:`resolve_axes` finds them with the orientation networks
    coarse network (trained on bodies in their principal axes, with random signs) predicts the
    turn from there to the network's axes, and the four predictions vote: the largest group
    within :data:`AGREE_DEG` of each other is averaged (chordal mean). ``agreement`` is that
-   group's share. Since the principal axes turn with the mesh, so does the estimate.
+   group's share. Since the principal axes turn with the mesh, so does the estimate. Every
+   validation body in a pose-unit blend gives 1 (all four agree); bodies in poses the networks
+   never saw give 0.25–0.75, and shapes that are no bodies mostly 0.25 (no two agree). It is a
+   property of the shape, not of the axes a request declares, so it is measured on every request
+   (:data:`MIN_AGREEMENT`).
 2. Fine: the fine network (trained on rotations up to 30°) corrects the estimate,
    :data:`FINE_STEPS` times.
 3. Likeness: :data:`LIKENESS_POINTS` samples in the estimated axes are compared to a bank of
@@ -48,6 +52,9 @@ FINE_STEPS = 2
 #: below this body likeness (farther from the training bodies than 98 % of the validation bodies),
 #: method=auto uses the curvature field instead of the network
 LIKENESS_THRESHOLD = 0.02
+#: below this vote agreement (no two of the four sign choices agree: a shape or a pose the networks
+#: have no answer for), method=auto uses the curvature field instead of the network
+MIN_AGREEMENT = 0.5
 
 
 @dataclass(frozen=True)
@@ -163,8 +170,9 @@ class Axes:
     body_likeness: float
     #: symmetric Chamfer distance to the nearest training body, in RMS radii
     body_distance: float
-    #: the coarse vote's agreement, where anything was estimated
-    agreement: float | None = None
+    #: the coarse vote's agreement (share of the four sign choices in the largest group), measured
+    #: whether or not the axes were given
+    agreement: float
 
     @property
     def up(self) -> np.ndarray:
@@ -194,21 +202,19 @@ def axes_of_samples(model: OrientationModel, samples: np.ndarray, up=None, forwa
     (or, where it is nearly parallel to ``up``, the shortest turn to ``up`` is used); with only
     ``forward`` given, the estimated up direction is kept and ``forward`` turned into the plane
     across it (:func:`core.mesh.rotation.canonical_rotation`). The body likeness is measured once,
-    in the axes used.
+    in the axes used; the vote's agreement always (the estimate runs even where both axes are given).
     """
     from core.mesh.rotation import canonical_rotation, unit_direction
 
-    agreement = None
+    estimate, agreement = rotation_of_samples(model, samples[: model.config.points])
     if up is not None and forward is not None:
         R, source = canonical_rotation(up, forward), "given"
+    elif up is None and forward is None:
+        R, source = estimate, "estimated"
+    elif up is None:
+        R, source = canonical_rotation(estimate[1], forward), "given forward, estimated up"
     else:
-        estimate, agreement = rotation_of_samples(model, samples[: model.config.points])
-        if up is None and forward is None:
-            R, source = estimate, "estimated"
-        elif up is None:
-            R, source = canonical_rotation(estimate[1], forward), "given forward, estimated up"
-        else:
-            heading = estimate[2] if abs(estimate[2] @ unit_direction("up", up)) < 0.99 else None
-            R, source = canonical_rotation(up, heading), "given up, estimated forward"
+        heading = estimate[2] if abs(estimate[2] @ unit_direction("up", up)) < 0.99 else None
+        R, source = canonical_rotation(up, heading), "given up, estimated forward"
     distance = chamfer_to_bank(turn(samples, R)[:, :3], model.bank)
     return Axes(R, source, model.likeness(distance), distance, agreement)
