@@ -1,4 +1,4 @@
-"""Body likeness of the test split's bodies against meshes that are not bodies.
+"""Body likeness and vote agreement of a split's bodies against meshes that are not bodies.
 
     .venv/bin/python bench/body_likeness.py --data data/mh8k-test --split test [--rotations 3] \\
         [--extra out/nonbody/spot.obj ...]
@@ -6,10 +6,11 @@
 Every mesh is turned by ``--rotations`` uniformly random rotations (training.evaluate.random_turn)
 and its axes estimated, none declared (core.learned.orientation.resolve_axes).
 The non-bodies are those of training.nonbodies (torus, cube, sphere, chair of boxes, quadruped of
-ellipsoids, a genus-2 figure) plus any ``--extra`` mesh files. Prints the body distance and the
-likeness per group (min / median / max), whether the distances of bodies and non-bodies overlap,
-and how many of each fall below the threshold of method=auto
-(core.learned.orientation.LIKENESS_THRESHOLD).
+ellipsoids, a genus-2 figure) plus any ``--extra`` mesh files. The split's bodies are grouped by pose
+source (pose-unit blends, each BVH file). Prints, per group, the body distance, the likeness and the
+orientation networks' vote agreement (min / median / max) and how many estimates method=auto sends
+to the curvature field (likeness below core.learned.orientation.LIKENESS_THRESHOLD or agreement
+below MIN_AGREEMENT); then whether the distances of bodies and non-bodies overlap.
 """
 from __future__ import annotations
 
@@ -21,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 
-def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float]]:
-    """(body distance, body likeness) of ``mesh`` under each random rotation."""
+def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float, float]]:
+    """(body distance, body likeness, vote agreement) of ``mesh`` under each random rotation."""
     from core.learned.orientation import resolve_axes
     from core.mesh import TriMesh
     from training.evaluate import random_turn
@@ -31,7 +32,7 @@ def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float]]:
     for draw in range(rotations):
         R = random_turn(index, draw)
         est = resolve_axes(TriMesh(mesh.vertices @ R.T, mesh.faces))
-        out.append((est.body_distance, est.body_likeness))
+        out.append((est.body_distance, est.body_likeness, est.agreement))
     return out
 
 
@@ -44,18 +45,21 @@ def main() -> int:
     args = parser.parse_args()
     import torch
 
-    from core.learned.orientation import LIKENESS_THRESHOLD
+    from core.learned.orientation import LIKENESS_THRESHOLD, MIN_AGREEMENT
     from core.mesh import TriMesh, load, validate
     from training.nonbodies import NON_BODIES
     from training.samples import split_files
 
     torch.set_num_threads(1)
     print(f"Command: `.venv/bin/python {' '.join(shlex.quote(a) for a in sys.argv)}`")
-    bodies = []
+    groups: dict[str, list] = {}
     for k, path in enumerate(split_files(args.data, args.split)):
         with np.load(path) as z:
             mesh = TriMesh(np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64))
-        bodies += likenesses(mesh, args.rotations, k)
+            source = str(z["pose_source"])
+        pose = Path(source.split(":", 1)[1]).name if source.startswith("bvh:") else "pose-unit blends"
+        groups.setdefault(f"{args.split} split bodies, {pose}", []).extend(likenesses(mesh, args.rotations, k))
+    bodies = [v for values in groups.values() for v in values]
     others: dict[str, list[float]] = {}
     for k, (name, make) in enumerate(sorted(NON_BODIES.items())):
         others[name] = likenesses(validate(*make()), args.rotations, 1000 + k)
@@ -63,12 +67,15 @@ def main() -> int:
         fmt = Path(path).suffix.lstrip(".").lower()
         others[Path(path).stem] = likenesses(load(Path(path).read_bytes(), fmt), args.rotations, 2000 + k)
     print()
-    print("| meshes | estimates | body distance min | median | max | likeness min | median | max |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
-    for name, values in {f"{args.split} split bodies": bodies, **others}.items():
-        d, like = np.asarray(values).T
+    print("| meshes | estimates | body distance min | median | max | likeness min | median | max "
+          "| agreement min | median | max | auto uses curvature |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, values in {**groups, **others}.items():
+        d, like, agree = np.asarray(values).T
+        fallback = int(((like < LIKENESS_THRESHOLD) | (agree < MIN_AGREEMENT)).sum())
         print(f"| {name} | {len(d)} | {d.min():.3f} | {np.median(d):.3f} | {d.max():.3f} | "
-              f"{like.min():.3f} | {np.median(like):.3f} | {like.max():.3f} |")
+              f"{like.min():.3f} | {np.median(like):.3f} | {like.max():.3f} | "
+              f"{agree.min():.2f} | {np.median(agree):.2f} | {agree.max():.2f} | {fallback} of {len(d)} |")
     body_d = np.asarray(bodies)[:, 0]
     other_d = np.concatenate([np.asarray(v)[:, 0] for v in others.values()])
     like_b = np.asarray(bodies)[:, 1]
