@@ -95,9 +95,11 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     if request.method == "curvature":
         return _curvature(mesh, request, {})  # it finds its singularities anyway
     from core.fields.singularities import field_singularities
-    from core.learned.infer import learned_field
+    from core.learned.infer import learned_field, load_checkpoint
     from core.learned.orientation import resolve_axes
 
+    if request.checkpoint is not None:
+        load_checkpoint(request.checkpoint)  # a named checkpoint that cannot be loaded is an error, fallback or not
     axes = resolve_axes(mesh, request.up, request.forward)
     fallback = _unknown_to_networks(axes) if request.method == "auto" else None
     if fallback:

@@ -215,7 +215,7 @@ def test_cli_reports_a_missing_checkpoint_in_one_line(tmp_path, capsys):
     from core.cli import main
     from core.mesh.quadmesh import write_obj
 
-    V, F = torus(12, 6)
+    V, F = torus(12, 6)  # method auto gives a torus the curvature field: a named checkpoint is checked all the same
     write_obj(tmp_path / "t.obj", V, F)
     with pytest.raises(SystemExit) as e:
         main(["field", str(tmp_path / "t.obj"), "-o", str(tmp_path / "f.json"), "--checkpoint", str(tmp_path / "nope.pt")])
