@@ -44,15 +44,17 @@ def score_body(path: str) -> dict:
     mesh, expert, pose = layout_table.load_sample(Path(path))
     t40 = layout_table.t40_mesh(expert)
     declared = layout_table._field(t40, "learned", expert)
-    estimated = compute_field(t40, FieldRequest(method="learned"))
-    curvature = layout_table._field(t40, "curvature", expert)
     auto = compute_field(t40, FieldRequest(method="auto"))
+    # auto's field is one of the other two: the learned field with estimated axes, or the curvature field
+    picked_curvature = auto.provenance["method"] == "curvature"
+    estimated = compute_field(t40, FieldRequest(method="learned")) if picked_curvature else auto
+    curvature = auto if picked_curvature else layout_table._field(t40, "curvature", expert)
     row = {"sample": Path(path).stem, "pose": pose, "agreement": auto.provenance["axes"]["agreement"],
            "likeness": auto.provenance["axes"]["body_likeness"], "picked": auto.provenance["method"]}
     for name, ff, target in ((ROWS[0], declared, None), (ROWS[1], estimated, None), (ROWS[2], curvature, len(expert[1]))):
         score = layout_table._score(t40, ff, expert, target)
         row[name] = None if "error" in score else _summary(score)
-    row[ROWS[3]] = row[ROWS[2] if row["picked"] == "curvature" else ROWS[1]]
+    row[ROWS[3]] = row[ROWS[2] if picked_curvature else ROWS[1]]
     return row
 
 
