@@ -80,6 +80,19 @@ def test_rest_pose_is_the_shaped_body(model):
     assert np.abs(posed - rest).max() < 1e-9
 
 
+def test_the_pelvis_is_between_the_hips_and_moves_with_the_pose(model):
+    posed, _, pelvis = model.posed_body_and_pelvis(NEUTRAL, {"source": "rest"})
+    low, high = posed.min(axis=0), posed.max(axis=0)
+    assert abs(pelvis[0]) < 1e-6  # on the mirror plane of the symmetric body
+    assert 0.4 < (pelvis[1] - low[1]) / (high[1] - low[1]) < 0.6  # at hip height
+    assert low[2] < pelvis[2] < high[2]
+    turned = {"source": "bones", "turns": {"root": [0.0, 0.0, np.pi / 2]}}  # the whole body on its side
+    posed_t, _, pelvis_t = model.posed_body_and_pelvis(NEUTRAL, turned)
+    # the root stays and its child bones turn about their heads: the pelvis keeps its place among the vertices
+    nearest = np.argsort(np.linalg.norm(posed - pelvis, axis=1))[:50]
+    assert np.abs(np.linalg.norm(posed_t[nearest] - pelvis_t, axis=1) - np.linalg.norm(posed[nearest] - pelvis, axis=1)).max() < 1e-6
+
+
 def test_tpose_raises_the_arms_to_shoulder_height(model):
     posed, _, rest = model.posed_body(NEUTRAL, {"source": "bvh", "file": "poses/tpose.bvh", "frame": 0})
     skel = model.skeleton(model.shaped_vertices(NEUTRAL))

@@ -8,7 +8,9 @@ from meshes import body_quads, torus
 from core.learned.orientation import (
     LIKENESS_THRESHOLD,
     MIN_AGREEMENT,
+    PELVIS_RADIUS,
     Axes,
+    pelvis_crop,
     resolve_axes,
     vote,
 )
@@ -54,6 +56,16 @@ def test_six_numbers_give_proper_rotations_and_votes_average_them():
     R, share = vote(np.concatenate([agreeing, scattered]))
     assert share == pytest.approx(4 / 7) and rotation_angles_deg(R, base) < 0.1
     assert rotation_angles_deg(chordal_mean(np.stack([base, base])), base) < 1e-6
+
+
+def test_the_pelvis_crop_keeps_the_samples_near_the_centre_relative_to_it():
+    samples = surface_samples(*torus(48, 24), 2000)
+    centre = samples[7, :3] + 0.01
+    crop = pelvis_crop(samples, centre)
+    near = np.linalg.norm(samples[:, :3] - centre, axis=1) <= PELVIS_RADIUS
+    assert 0 < len(crop) == near.sum() < len(samples)
+    assert np.allclose(crop[:, :3] + centre, samples[near, :3]) and np.array_equal(crop[:, 3:], samples[near, 3:])
+    assert np.linalg.norm(crop[:, :3], axis=1).max() <= PELVIS_RADIUS
 
 
 @pytest.fixture(scope="module")

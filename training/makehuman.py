@@ -531,6 +531,19 @@ class MakeHuman:
         {"source": "units", "blend": {unit: weight}} or {"source": "bones", "turns": {bone: rotation
         vector (3,), world axes, radians}} or {"source": "rest"}.
         """
+        V, skel, G = self._posed_skeleton(shape, pose)
+        return self.skin(V, skel, G), self.body_quads, V[self.body_index]
+
+    def posed_body_and_pelvis(self, shape: dict, pose: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(posed body vertices, body quads, the pelvis (3,): the midpoint of the posed hip joints)."""
+        V, skel, G = self._posed_skeleton(shape, pose)
+        idx = skel.index()
+        heads = skel.posed_heads(G)
+        pelvis = 0.5 * (heads[idx["upperleg01.L"]] + heads[idx["upperleg01.R"]])
+        return self.skin(V, skel, G), self.body_quads, pelvis
+
+    def _posed_skeleton(self, shape: dict, pose: dict) -> tuple[np.ndarray, Skeleton, np.ndarray]:
+        """(shaped vertices, their skeleton, the pose's global bone rotations G (B, 3, 3))."""
         V = self.shaped_vertices(shape)
         skel = self.skeleton(V)
         if pose["source"] == "bvh":
@@ -545,7 +558,7 @@ class MakeHuman:
             G = np.broadcast_to(np.eye(3), (len(skel.names), 3, 3)).copy()
         else:
             raise ValueError(f"unknown pose source {pose['source']!r}")
-        return self.skin(V, skel, G), self.body_quads, V[self.body_index]
+        return V, skel, G
 
 
 def _mirror_name(bone: str) -> str:

@@ -1,29 +1,36 @@
 """`quadfield train-orientation`: data, training and checkpoint of the orientation estimator.
 
-Data: surface samples (:func:`core.learned.orientation.surface_samples`) of MakeHuman bodies of
-training subjects, in the bodies' own axes (y-up, facing +z): in the dataset's standard poses, in
-its wider ``--wide-poses`` blends, and in random limb poses (:func:`random_limb_pose`: arms, legs,
-spine and head turned about random axes), so that the networks learn the torso, pelvis and head
-rather than where the limbs happen to be. Validation bodies come from the val split's subjects
-and poses.
+Data: surface samples (:func:`core.mesh.sampling.surface_samples`) of MakeHuman bodies of
+training subjects, in the bodies' own axes (y-up, facing +z, the pelvis's axes), with where the
+pelvis (the midpoint of the hip joints) lies among them: in the dataset's standard poses, in its
+wider ``--wide-poses`` blends, and in random limb poses (:func:`random_limb_pose`: arms, legs,
+head and a bent spine turned about random axes), so that the networks learn the body's axes
+rather than where the limbs and the torso happen to be. Validation bodies come from the val
+split's subjects and poses.
 
 Training: the coarse network sees each body in its principal axes
 (:func:`core.learned.orientation.principal_frame` of the drawn samples) with one of the four
-sign choices and a jitter of at most :data:`COARSE_JITTER_DEG`; the fine network sees it turned
-by a rotation of at most :data:`FINE_MAX_DEG`. Both regress the turn back to the body's own axes
-(squared Frobenius distance). The checkpoint also holds a bank of training bodies for the body
-likeness and the validation bodies' distances from it (:mod:`core.learned.orientation`).
+sign choices and a jitter of at most :data:`COARSE_JITTER_DEG`; the fine network and the pelvis
+locator see it turned by a rotation of at most :data:`FINE_MAX_DEG`, the pelvis network only the
+samples near its pelvis (:func:`core.learned.orientation.pelvis_crop`, the crop's centre off by
+about :data:`LOCATOR_JITTER`). The rotation networks regress the turn back to the body's own axes
+(squared Frobenius distance), the locator the pelvis (squared distance). The checkpoint also holds
+a bank of training bodies for the body likeness and the validation bodies' distances from it
+(:mod:`core.learned.orientation`).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 from core.learned.orientation import (
     LIKENESS_POINTS,
@@ -31,18 +38,25 @@ from core.learned.orientation import (
     SIGN_FLIPS,
     OrientationModel,
     axes_of_samples,
+    pelvis_crop,
     principal_frame,
     turn,
 )
-from core.learned.orientation_network import OrientationConfig, OrientationNet
+from core.learned.orientation_network import OrientationConfig, OrientationNet, PelvisLocator
 from core.mesh.quadmesh import triangulate_quads
 from core.mesh.rotation import rotation_angles_deg
-from core.mesh.sampling import surface_samples
+from core.mesh.sampling import normalised_surface_samples
 
 #: samples stored per body; each training step draws the network's count from them
 DATA_POINTS = 2048
 FINE_MAX_DEG = 30.0
 COARSE_JITTER_DEG = 10.0
+#: how far (RMS radii) the pelvis network's crops are centred off the true pelvis, as the locator's are
+LOCATOR_JITTER = 0.05
+#: chance that a coarse, fine or locator training body stands on a box (:func:`on_a_plinth`), and
+#: the range of the box's share of the samples
+PLINTH_CHANCE = 0.2
+PLINTH_SHARE = (0.1, 0.35)
 BANK_SIZE = 256
 
 
@@ -53,37 +67,58 @@ class OrientationTrainOptions:
     cache: str = "data/orientation"
     bodies: int = 1200
     wide_bodies: int = 1200
-    random_pose_bodies: int = 1200
+    random_pose_bodies: int = 2400
     val_bodies: int = 160
     coarse_steps: int = 3000
     fine_steps: int = 2000
+    locator_steps: int = 2000
+    pelvis_steps: int = 3000
     batch: int = 32
     lr: float = 1e-3
     seed: int = 0
     threads: int = 1
     processes: int = 2
-    #: take the networks from this checkpoint and only rebuild the bank and the calibration
+    #: take the networks this checkpoint has, train the others, and rebuild the bank and the calibration
     networks_from: str | None = None
 
 
 _MODEL = None
 
-#: bone -> largest turn (degrees) of a random limb pose, about a uniformly random axis
+#: bone -> largest turn (degrees) of a random limb pose, about a uniformly random axis: the arms
+#: anywhere up to overhead, the legs up to a split, elbows and knees nearly fully bent
 LIMB_TURNS_DEG = {
-    **{f"{bone}.{side}": limit for bone, limit in (("upperarm01", 150.0), ("lowerarm01", 120.0), ("upperleg01", 70.0),
-                                                    ("lowerleg01", 100.0)) for side in "LR"},
-    "spine03": 25.0, "spine01": 25.0, "neck01": 30.0, "head": 30.0,
+    **{f"{bone}.{side}": limit for bone, limit in (("upperarm01", 180.0), ("lowerarm01", 150.0), ("upperleg01", 120.0),
+                                                    ("lowerleg01", 150.0)) for side in "LR"},
+    "neck01": 30.0, "head": 30.0,
 }
+#: the spine bones a random limb pose bends together, about one shared random axis (the torso leans
+#: against the pelvis, whose axes are the body's), by up to SPINE_BEND_DEG in all
+SPINE_CHAIN = ("spine04", "spine03", "spine02", "spine01")
+SPINE_BEND_DEG = 70.0
+#: each spine bone's own turn on top of the shared bend, about its own random axis
+SPINE_OWN_DEG = 10.0
+
+
+def _turn(rng: np.random.Generator, limit_deg: float) -> np.ndarray:
+    axis = rng.normal(size=3)
+    return axis / np.linalg.norm(axis) * np.radians(rng.uniform(0.0, limit_deg))
 
 
 def random_limb_pose(rng: np.random.Generator) -> dict:
     """A ``bones`` pose (training.makehuman.MakeHuman.posed_body): every bone of
-    :data:`LIMB_TURNS_DEG` turned about a uniformly random axis by a uniform angle up to its limit."""
-    turns = {}
-    for bone, limit in LIMB_TURNS_DEG.items():
-        axis = rng.normal(size=3)
-        turns[bone] = (axis / np.linalg.norm(axis) * np.radians(rng.uniform(0.0, limit))).tolist()
+    :data:`LIMB_TURNS_DEG` turned about a uniformly random axis by a uniform angle up to its limit,
+    and the spine bent along :data:`SPINE_CHAIN` (a shared bend plus each bone's own turn)."""
+    turns = {bone: _turn(rng, limit).tolist() for bone, limit in LIMB_TURNS_DEG.items()}
+    bend = _turn(rng, SPINE_BEND_DEG) / len(SPINE_CHAIN)
+    for bone in SPINE_CHAIN:
+        turns[bone] = (Rotation.from_rotvec(bend) * Rotation.from_rotvec(_turn(rng, SPINE_OWN_DEG))).as_rotvec().tolist()
     return {"source": "bones", "turns": turns}
+
+
+def random_pose_digest() -> str:
+    """Short hash of the random limb pose's limits, so a cache built with other limits is not reused."""
+    text = json.dumps([LIMB_TURNS_DEG, SPINE_CHAIN, SPINE_BEND_DEG, SPINE_OWN_DEG], sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:8]
 
 
 def _init_worker(makehuman: str) -> None:
@@ -93,50 +128,64 @@ def _init_worker(makehuman: str) -> None:
     _MODEL = load_model(makehuman)
 
 
-def _body_samples(job: tuple) -> np.ndarray:
+def _body_samples(job: tuple) -> tuple[np.ndarray, np.ndarray]:
     from training.dataset import SampleSpec, sample_pose, sample_shape
 
     split, subject, pose_index, seed, pose_kind, sample_seed = job
     spec = SampleSpec(split, subject, pose_index, seed, pose_kind == "wide")
     pose = random_limb_pose(np.random.default_rng(sample_seed)) if pose_kind == "random" else sample_pose(_MODEL, spec)[1]
-    V, Q, _ = _MODEL.posed_body(sample_shape(_MODEL, spec), pose)
-    return surface_samples(V, triangulate_quads(Q), DATA_POINTS, seed=sample_seed).astype(np.float32)
+    V, Q, pelvis = _MODEL.posed_body_and_pelvis(sample_shape(_MODEL, spec), pose)
+    samples, centre, scale = normalised_surface_samples(V, triangulate_quads(Q), DATA_POINTS, seed=sample_seed)
+    return samples.astype(np.float32), ((pelvis - centre) / scale).astype(np.float32)
 
 
-def point_sets(makehuman: str, split: str, count: int, seed: int, pose_kind: str, processes: int) -> np.ndarray:
-    """(count, DATA_POINTS, 6) samples of the first ``count`` bodies that ``training.dataset.plan`` draws,
-    in their planned poses (``pose_kind`` "standard" or "wide") or in random limb poses ("random")."""
+@dataclass(frozen=True)
+class PointSets:
+    """Bodies' surface samples and where their pelvises are among them."""
+
+    #: (n, DATA_POINTS, 6) samples in the bodies' own axes, centred and scaled (core.mesh.sampling.surface_samples)
+    samples: np.ndarray
+    #: (n, 3) the midpoint of each body's hip joints, in the same coordinates
+    pelvis: np.ndarray
+
+
+def point_sets(makehuman: str, split: str, count: int, seed: int, pose_kind: str, processes: int) -> PointSets:
+    """The first ``count`` bodies that ``training.dataset.plan`` draws, in their planned poses
+    (``pose_kind`` "standard" or "wide") or in random limb poses ("random")."""
     from training.dataset import plan
 
     n = {"train": (count, 0, 0), "val": (0, count, 0), "test": (0, 0, count)}[split]
     specs = [s for s in plan(*n, seed=seed, wide_poses=pose_kind == "wide") if s.split == split]
     jobs = [(s.split, s.subject, s.pose_index, s.seed, pose_kind, 1000 * seed + k) for k, s in enumerate(specs)]
     with get_context("spawn").Pool(processes, initializer=_init_worker, initargs=(makehuman,)) as pool:
-        return np.stack(pool.map(_body_samples, jobs, chunksize=8))
+        bodies = pool.map(_body_samples, jobs, chunksize=8)
+    return PointSets(np.stack([b[0] for b in bodies]), np.stack([b[1] for b in bodies]))
 
 
-def cached_point_sets(options: OrientationTrainOptions) -> tuple[np.ndarray, np.ndarray]:
-    """(training samples, validation samples), built once into ``options.cache``."""
+def cached_point_sets(options: OrientationTrainOptions) -> tuple[PointSets, PointSets]:
+    """(training bodies, validation bodies), built once into ``options.cache``."""
     cache = Path(options.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    parts = {}
+    parts = []
     for name, split, count, seed, pose_kind in (("train", "train", options.bodies, 0, "standard"),
                                                 ("train-wide", "train", options.wide_bodies, 1, "wide"),
-                                                ("train-random", "train", options.random_pose_bodies, 2, "random"),
+                                                (f"train-random-{random_pose_digest()}", "train", options.random_pose_bodies, 2,
+                                                 "random"),
                                                 ("val", "val", options.val_bodies, 0, "standard")):
-        path = cache / f"{name}-{count}.npy"
+        path = cache / f"{name}-{count}.npz"
         if not path.is_file():
             t = time.perf_counter()
-            np.save(path, point_sets(options.makehuman, split, count, seed, pose_kind, options.processes))
+            sets = point_sets(options.makehuman, split, count, seed, pose_kind, options.processes)
+            np.savez(path, samples=sets.samples, pelvis=sets.pelvis)
             print(f"built {path} in {time.perf_counter() - t:.0f} s", flush=True)
-        parts[name] = np.load(path)
-    return np.concatenate([parts["train"], parts["train-wide"], parts["train-random"]]), parts["val"]
+        with np.load(path) as f:
+            parts.append(PointSets(f["samples"], f["pelvis"]))
+    train = PointSets(np.concatenate([p.samples for p in parts[:3]]), np.concatenate([p.pelvis for p in parts[:3]]))
+    return train, parts[3]
 
 
 def random_rotations(n: int, max_deg: float | None, rng: np.random.Generator) -> np.ndarray:
     """(n, 3, 3): uniform over SO(3) when ``max_deg`` is None, else a uniform axis and an angle uniform in [0, max_deg]."""
-    from scipy.spatial.transform import Rotation
-
     if max_deg is None:
         return Rotation.random(n, random_state=rng).as_matrix()
     axis = rng.normal(size=(n, 3))
@@ -144,13 +193,50 @@ def random_rotations(n: int, max_deg: float | None, rng: np.random.Generator) ->
     return Rotation.from_rotvec(axis * np.radians(rng.uniform(0.0, max_deg, size=(n, 1)))).as_matrix()
 
 
+def _picks(n: int, points: int, size: int, rng: np.random.Generator) -> np.ndarray:
+    return np.stack([rng.choice(n, size=points, replace=False) for _ in range(size)])
+
+
+def box_samples(low: np.ndarray, high: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """(count, 6) area-uniform samples of the surface of the axis-aligned box [low, high], with outward normals."""
+    size = high - low
+    areas = np.array([size[1] * size[2], size[0] * size[2], size[0] * size[1]]).repeat(2)
+    side = rng.choice(6, size=count, p=areas / areas.sum())
+    axis, upper = side // 2, side % 2
+    points = low + rng.uniform(size=(count, 3)) * size
+    points[np.arange(count), axis] = np.where(upper, high[axis], low[axis])
+    normals = np.zeros((count, 3))
+    normals[np.arange(count), axis] = np.where(upper, 1.0, -1.0)
+    return np.concatenate([points, normals], axis=1)
+
+
+def on_a_plinth(x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+    """(P, 6) samples of a body in its own axes with :data:`PLINTH_SHARE` of them replaced by a box
+    under its feet (a scan on a plinth), centred and scaled again; with the centre and scale of
+    that renormalisation (a point p of the body is now at (p - centre) / scale)."""
+    height = np.ptp(x[:, 1])
+    feet = x[x[:, 1] <= x[:, 1].min() + 0.1 * height, :3].mean(axis=0)
+    half = np.array([rng.uniform(0.1, 0.3), 0.0, rng.uniform(0.08, 0.25)]) * height
+    top = x[:, 1].min() - rng.uniform(0.0, 0.02) * height
+    low = np.array([feet[0] - half[0], top - rng.uniform(0.02, 0.15) * height, feet[2] - half[2]])
+    high = np.array([feet[0] + half[0], top, feet[2] + half[2]])
+    count = int(rng.uniform(*PLINTH_SHARE) * len(x))
+    out = x.copy()
+    out[rng.choice(len(x), size=count, replace=False)] = box_samples(low, high, count, rng)
+    centre = out[:, :3].mean(axis=0)
+    scale = float(np.sqrt(((out[:, :3] - centre) ** 2).sum(axis=1).mean()))
+    out[:, :3] = (out[:, :3] - centre) / scale
+    return out, centre, scale
+
+
 def batch(data: np.ndarray, points: int, coarse: bool, size: int, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """(inputs (size, points, 6) turned by rotations R, targets R^T) from random bodies and samples:
     R is a jittered, randomly signed principal frame for the coarse network, a rotation of at
     most FINE_MAX_DEG for the fine one."""
     bodies = rng.integers(len(data), size=size)
-    picks = np.stack([rng.choice(data.shape[1], size=points, replace=False) for _ in range(size)])
-    x = data[bodies[:, None], picks]
+    x = data[bodies[:, None], _picks(data.shape[1], points, size, rng)]
+    for i in np.flatnonzero(rng.uniform(size=size) < PLINTH_CHANCE):
+        x[i] = on_a_plinth(x[i], rng)[0]
     if coarse:
         frames = np.stack([principal_frame(b[:, :3]) for b in x])
         R = random_rotations(size, COARSE_JITTER_DEG, rng) @ SIGN_FLIPS[rng.integers(4, size=size)] @ frames
@@ -159,28 +245,61 @@ def batch(data: np.ndarray, points: int, coarse: bool, size: int, rng: np.random
     return torch.as_tensor(turn(x, R), dtype=torch.float32), torch.as_tensor(np.swapaxes(R, 1, 2).copy(), dtype=torch.float32)
 
 
-def train_net(data: np.ndarray, config: OrientationConfig, coarse: bool, steps: int, options: OrientationTrainOptions,
-              seed: int) -> OrientationNet:
-    """One network trained by Adam with cosine decay of the learning rate."""
+def locator_batch(sets: PointSets, points: int, size: int, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """(inputs (size, points, 6) turned by rotations R of at most FINE_MAX_DEG, targets: R @ pelvis)."""
+    bodies = rng.integers(len(sets.samples), size=size)
+    x = sets.samples[bodies[:, None], _picks(sets.samples.shape[1], points, size, rng)]
+    pelvis = sets.pelvis[bodies].astype(np.float64)
+    for i in np.flatnonzero(rng.uniform(size=size) < PLINTH_CHANCE):
+        x[i], centre, scale = on_a_plinth(x[i], rng)
+        pelvis[i] = (pelvis[i] - centre) / scale
+    R = random_rotations(size, FINE_MAX_DEG, rng)
+    target = np.einsum("bij,bj->bi", R, pelvis)
+    return torch.as_tensor(turn(x, R), dtype=torch.float32), torch.as_tensor(target, dtype=torch.float32)
+
+
+def pelvis_batch(sets: PointSets, points: int, size: int, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """(inputs (size, points, 6): the samples near the pelvis of bodies turned by rotations R of at
+    most FINE_MAX_DEG, the crop's centre off the pelvis by LOCATOR_JITTER, drawn with repetition; targets R^T)."""
+    bodies = rng.integers(len(sets.samples), size=size)
+    R = random_rotations(size, FINE_MAX_DEG, rng)
+    turned = turn(sets.samples[bodies], R)
+    centres = np.einsum("bij,bj->bi", R, sets.pelvis[bodies]) + rng.normal(scale=LOCATOR_JITTER, size=(size, 3))
+    crops = []
+    for body, centre in zip(turned, centres):
+        crop = pelvis_crop(body, centre)
+        crops.append(crop[rng.integers(len(crop), size=points)] if len(crop) else np.zeros((points, 6)))
+    return torch.as_tensor(np.stack(crops), dtype=torch.float32), torch.as_tensor(np.swapaxes(R, 1, 2).copy(), dtype=torch.float32)
+
+
+def train_net(net: torch.nn.Module, draw: Callable[[np.random.Generator], tuple[torch.Tensor, torch.Tensor]], steps: int,
+              lr: float, seed: int, label: str) -> torch.nn.Module:
+    """``net`` trained by Adam with cosine decay of the learning rate on batches ``draw(rng)``
+    (squared error, summed over each target)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = OrientationNet(config)
-    opt = torch.optim.Adam(net.parameters(), lr=options.lr)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     t, running = time.perf_counter(), 0.0
     for step in range(1, steps + 1):
-        x, target = batch(data, config.points, coarse, options.batch, rng)
-        loss = ((net(x) - target) ** 2).sum(dim=(1, 2)).mean()
+        x, target = draw(rng)
+        loss = ((net(x) - target) ** 2).flatten(1).sum(dim=1).mean()
         opt.zero_grad()
         loss.backward()
         opt.step()
         sched.step()
         running += loss.item()
         if step % 250 == 0:
-            print(f"  {'coarse' if coarse else 'fine'} step {step}/{steps}: loss {running / 250:.4f} "
-                  f"({time.perf_counter() - t:.0f} s)", flush=True)
+            print(f"  {label} step {step}/{steps}: loss {running / 250:.4f} ({time.perf_counter() - t:.0f} s)", flush=True)
             running = 0.0
     return net.eval()
+
+
+def locator_error(locator: PelvisLocator, sets: PointSets, points: int) -> float:
+    """Mean distance (RMS radii) of the located pelvis from the true one, the bodies in their own axes."""
+    with torch.no_grad():
+        found = locator(torch.as_tensor(sets.samples[:, :points], dtype=torch.float32)).double().numpy()
+    return float(np.linalg.norm(found - sets.pelvis, axis=1).mean())
 
 
 def up_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -> dict:
@@ -199,44 +318,57 @@ def up_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -
             "rotation_p98_deg": float(np.percentile(rot_err, 98)), "distances": distances}
 
 
-def networks_of(path: str, config: OrientationConfig) -> tuple[OrientationNet, OrientationNet, dict]:
-    """The coarse and fine networks of an orientation checkpoint and the options they were trained
-    with (its bank and calibration are not read)."""
+NETWORKS = {"coarse": OrientationNet, "fine": OrientationNet, "locator": PelvisLocator, "pelvis": OrientationNet}
+
+
+def networks_of(path: str, config: OrientationConfig) -> tuple[dict[str, torch.nn.Module], dict]:
+    """The networks an orientation checkpoint has (of :data:`NETWORKS`) and the options they were
+    trained with (its bank and calibration are not read)."""
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    nets = []
-    for key in ("coarse", "fine"):
-        net = OrientationNet(config)
-        net.load_state_dict(ckpt[key])
-        nets.append(net.eval())
-    return nets[0], nets[1], dict(ckpt.get("options", {}))
+    nets = {}
+    for key, kind in NETWORKS.items():
+        if key in ckpt:
+            nets[key] = kind(config)
+            nets[key].load_state_dict(ckpt[key])
+            nets[key].eval()
+    return nets, dict(ckpt.get("options", {}))
 
 
 def train_orientation(options: OrientationTrainOptions) -> dict:
-    """Build (or reuse) the data, train both networks (or take them from ``options.networks_from``),
+    """Build (or reuse) the data, train the networks (or take those ``options.networks_from`` has),
     calibrate the likeness on the validation bodies and write the checkpoint."""
     torch.set_num_threads(max(1, options.threads))
     train, val = cached_point_sets(options)
     config = OrientationConfig()
     trained_with = {k: v for k, v in asdict(options).items() if k not in ("makehuman", "out", "cache", "networks_from")}
+    nets: dict[str, torch.nn.Module] = {}
     if options.networks_from:
-        coarse, fine, trained_with = networks_of(options.networks_from, config)
-    else:
-        coarse = train_net(train, config, True, options.coarse_steps, options, options.seed)
-        fine = train_net(train, config, False, options.fine_steps, options, options.seed + 1)
-    bank = train[np.random.default_rng(options.seed).choice(len(train), BANK_SIZE, replace=False), :LIKENESS_POINTS, :3]
-    uncalibrated = OrientationModel(config, coarse, fine, bank, np.zeros(1), {})
-    turns = np.stack([random_rotations(3, None, np.random.default_rng(10_000 + k)) for k in range(len(val))])
-    metrics = up_errors(uncalibrated, val[:, :LIKENESS_POINTS], turns)
+        nets, trained_with = networks_of(options.networks_from, config)
+    draws = {
+        "coarse": (lambda rng: batch(train.samples, config.points, True, options.batch, rng), options.coarse_steps),
+        "fine": (lambda rng: batch(train.samples, config.points, False, options.batch, rng), options.fine_steps),
+        "locator": (lambda rng: locator_batch(train, config.points, options.batch, rng), options.locator_steps),
+        "pelvis": (lambda rng: pelvis_batch(train, config.points, options.batch, rng), options.pelvis_steps),
+    }
+    for k, (key, (draw, steps)) in enumerate(draws.items()):
+        if key not in nets:
+            nets[key] = train_net(NETWORKS[key](config), draw, steps, options.lr, options.seed + k, key)
+            trained_with[f"{key}_steps"] = steps
+    bank = train.samples[np.random.default_rng(options.seed).choice(len(train.samples), BANK_SIZE, replace=False),
+                         :LIKENESS_POINTS, :3]
+    uncalibrated = OrientationModel(config, nets["coarse"], nets["fine"], bank, np.zeros(1), {}, nets["locator"], nets["pelvis"])
+    turns = np.stack([random_rotations(3, None, np.random.default_rng(10_000 + k)) for k in range(len(val.samples))])
+    metrics = up_errors(uncalibrated, val.samples[:, :LIKENESS_POINTS], turns)
     val_distances = np.sort(np.asarray(metrics.pop("distances")))
     metrics["val_distance_median"] = float(np.median(val_distances))
     metrics["val_distance_max"] = float(val_distances[-1])
+    metrics["pelvis_locator_error"] = locator_error(nets["locator"], val, config.points)
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({
         "format": ORIENTATION_FORMAT,
         "config": config.to_dict(),
-        "coarse": coarse.state_dict(),
-        "fine": fine.state_dict(),
+        **{key: net.state_dict() for key, net in nets.items()},
         "bank": torch.as_tensor(bank, dtype=torch.float16),
         "val_distances": torch.as_tensor(val_distances, dtype=torch.float32),
         "val_metrics": metrics,

@@ -65,14 +65,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cache", default="data/orientation", help="folder for the bodies' surface samples (built once)")
     p.add_argument("--bodies", type=int, default=1200, help="training bodies in standard poses")
     p.add_argument("--wide-bodies", type=int, default=1200, help="training bodies in the wider --wide-poses blends")
+    p.add_argument("--random-pose-bodies", type=int, default=2400, help="training bodies in random limb and spine poses")
     p.add_argument("--val-bodies", type=int, default=160, help="validation bodies (metrics and the likeness reference)")
     p.add_argument("--coarse-steps", type=int, default=3000)
     p.add_argument("--fine-steps", type=int, default=2000)
+    p.add_argument("--locator-steps", type=int, default=2000)
+    p.add_argument("--pelvis-steps", type=int, default=3000)
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--processes", type=int, default=2, help="processes that build the bodies")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--networks-from", default=None, metavar="CKPT",
-                   help="keep this orientation checkpoint's networks; only rebuild the likeness bank and its calibration")
+                   help="keep the networks this orientation checkpoint has, train the others, rebuild the likeness bank and its calibration")
     p.set_defaults(func=_cmd_train_orientation)
 
 
@@ -98,7 +101,8 @@ def _cmd_train_orientation(args) -> int:
 
     train_orientation(OrientationTrainOptions(
         makehuman=args.makehuman, out=args.out, cache=args.cache, bodies=args.bodies, wide_bodies=args.wide_bodies,
-        val_bodies=args.val_bodies, coarse_steps=args.coarse_steps, fine_steps=args.fine_steps, threads=args.threads,
+        random_pose_bodies=args.random_pose_bodies, val_bodies=args.val_bodies, coarse_steps=args.coarse_steps, fine_steps=args.fine_steps,
+        locator_steps=args.locator_steps, pelvis_steps=args.pelvis_steps, threads=args.threads,
         processes=args.processes, seed=args.seed, networks_from=args.networks_from))
     return 0
 

@@ -2,21 +2,26 @@
 
 The frame-field network was trained on y-up bodies facing +z. When a request does not declare
 its axes, :func:`resolve_axes` finds them with the orientation networks
-(:mod:`core.learned.orientation_network`), in three steps on fixed surface samples of the mesh:
+(:mod:`core.learned.orientation_network`), in four steps on fixed surface samples of the mesh:
 
 1. Coarse: the samples are turned into their principal axes (:func:`principal_frame`), whose
    signs are ambiguous, so each of the four sign choices of a proper rotation is tried: the
    coarse network (trained on bodies in their principal axes, with random signs) predicts the
-   turn from there to the network's axes, and the four predictions vote: the largest group
-   within :data:`AGREE_DEG` of each other is averaged (chordal mean). ``agreement`` is that
-   group's share. Since the principal axes turn with the mesh, so does the estimate. Every
-   validation body in a pose-unit blend gives 1 (all four agree); bodies in poses the networks
-   never saw give 0.25–0.75, and shapes that are no bodies mostly 0.25 (no two agree). It is a
-   property of the shape, not of the axes a request declares, so it is measured on every request
-   (:data:`MIN_AGREEMENT`).
-2. Fine: the fine network (trained on rotations up to 30°) corrects the estimate,
+   turn from there to the network's axes, one vote per sign choice. Since the principal axes
+   turn with the mesh, so does the estimate.
+2. Fine: the fine network (trained on rotations up to 30°) corrects each vote,
    :data:`FINE_STEPS` times.
-3. Likeness: :data:`LIKENESS_POINTS` samples in the estimated axes are compared to a bank of
+3. Pelvis: the body's axes are its pelvis's, and limbs and a bent spine move everything else, so
+   the pelvis locator finds the pelvis in each vote's axes, and the pelvis network corrects the
+   vote from the samples within :data:`PELVIS_RADIUS` of it alone, :data:`PELVIS_STEPS` times.
+   Then the four refined votes vote: the largest group within :data:`AGREE_DEG` of each other is
+   averaged (chordal mean), and ``agreement`` is that group's share. Where no two agree, the vote
+   whose samples lie nearest the bank of step 4 wins (a body turned upside down is far from every
+   upright one). Every validation body in a pose-unit blend gives 1 or 0.5; bodies in poses the
+   networks never saw give 0.25–1, and shapes that are no bodies mostly 0.25 (no two agree). It
+   is a property of the shape, not of the axes a request declares, so it is measured on every
+   request (:data:`MIN_AGREEMENT`).
+4. Likeness: :data:`LIKENESS_POINTS` samples in the estimated axes are compared to a bank of
    training bodies in their own axes; ``body_distance`` is the symmetric Chamfer distance (mean
    nearest-sample distance both ways, in RMS radii of the body) to the nearest of them, and
    ``body_likeness`` is the share of the validation bodies (turned at random, their axes
@@ -34,7 +39,7 @@ import torch
 
 from core.errors import MeshError
 from core.learned.checkpoint_file import checkpoint_key
-from core.learned.orientation_network import OrientationConfig, OrientationNet
+from core.learned.orientation_network import OrientationConfig, OrientationNet, PelvisLocator
 from core.mesh import TriMesh
 from core.mesh.rotation import chordal_mean, rotation_angles_deg
 from core.mesh.sampling import surface_samples
@@ -49,6 +54,11 @@ BANK_SHORTLIST = 10
 SIGN_FLIPS = np.array([np.diag(d) for d in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))], dtype=np.float64)
 AGREE_DEG = 20.0
 FINE_STEPS = 2
+#: radius (RMS radii of the body) of the samples around the located pelvis that the pelvis network sees
+PELVIS_RADIUS = 0.7
+PELVIS_STEPS = 2
+#: a crop with fewer samples (the locator lost the pelvis: no body) leaves the estimate as it is
+PELVIS_MIN_SAMPLES = 32
 #: below this body likeness (farther from the training bodies than 98 % of the validation bodies),
 #: method=auto uses the curvature field instead of the network
 LIKENESS_THRESHOLD = 0.02
@@ -69,6 +79,9 @@ class OrientationModel:
     #: the validation bodies' body distances, sorted
     val_distances: np.ndarray
     meta: dict
+    #: the pelvis locator and the pelvis network (step 3); a checkpoint without them skips the step
+    locator: PelvisLocator | None = None
+    pelvis: OrientationNet | None = None
 
     def likeness(self, distance: float) -> float:
         """Share of the validation bodies at least as far from the bank as ``distance``."""
@@ -92,13 +105,20 @@ def _load(path: str, _mtime: int, _size: int) -> OrientationModel:
             net = OrientationNet(config)
             net.load_state_dict(ckpt[key])
             nets.append(net.eval())
+        locator = pelvis = None
+        if "locator" in ckpt:
+            locator = PelvisLocator(config)
+            locator.load_state_dict(ckpt["locator"])
+            pelvis = OrientationNet(config)
+            pelvis.load_state_dict(ckpt["pelvis"])
+            locator, pelvis = locator.eval(), pelvis.eval()
         bank = ckpt["bank"].float().numpy()
         val_distances = np.sort(ckpt["val_distances"].double().numpy())
     except Exception as exc:  # torch.load's pickle/zip errors, missing keys, shape mismatches
         raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable orientation checkpoint: "
                         f"{str(exc).splitlines()[0][:200]}") from None
-    meta = {k: v for k, v in ckpt.items() if k not in ("coarse", "fine", "bank", "val_distances")}
-    return OrientationModel(config, nets[0], nets[1], bank, val_distances, meta)
+    meta = {k: v for k, v in ckpt.items() if k not in ("coarse", "fine", "locator", "pelvis", "bank", "val_distances")}
+    return OrientationModel(config, nets[0], nets[1], bank, val_distances, meta, locator, pelvis)
 
 
 def turn(samples: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -120,7 +140,7 @@ def principal_frame(points: np.ndarray) -> np.ndarray:
     return P
 
 
-def _predict(net: OrientationNet, samples: np.ndarray) -> np.ndarray:
+def _predict(net: OrientationNet | PelvisLocator, samples: np.ndarray) -> np.ndarray:
     with torch.no_grad():
         return net(torch.as_tensor(samples, dtype=torch.float32)).double().numpy()
 
@@ -149,13 +169,40 @@ def chamfer_to_bank(points: np.ndarray, bank: np.ndarray) -> float:
     return float(best)
 
 
-def rotation_of_samples(model: OrientationModel, samples: np.ndarray) -> tuple[np.ndarray, float]:
-    """(the turn to the network's axes, the coarse vote's agreement) of the networks' (P, 6) samples."""
-    Q = SIGN_FLIPS @ principal_frame(samples[:, :3])
-    votes = _predict(model.coarse, turn(np.broadcast_to(samples, (len(Q), *samples.shape)), Q)) @ Q
-    R, agreement = vote(votes)
+def pelvis_crop(samples: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """The (k, 6) samples within :data:`PELVIS_RADIUS` of ``centre``, their points taken relative to it."""
+    near = np.linalg.norm(samples[:, :3] - centre, axis=1) <= PELVIS_RADIUS
+    crop = samples[near].copy()
+    crop[:, :3] -= centre
+    return crop
+
+
+def refined(model: OrientationModel, samples: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The estimate ``R`` corrected by the fine network, then by the pelvis network (steps 2 and 3)."""
+    first = samples[: model.config.points]
     for _ in range(FINE_STEPS):
-        R = _predict(model.fine, turn(samples, R)[None])[0] @ R
+        R = _predict(model.fine, turn(first, R)[None])[0] @ R
+    if model.locator is not None:
+        for _ in range(PELVIS_STEPS):
+            turned = turn(samples, R)
+            crop = pelvis_crop(turned, _predict(model.locator, turned[None, : model.config.points])[0])
+            if len(crop) < PELVIS_MIN_SAMPLES:
+                break
+            R = _predict(model.pelvis, crop[None])[0] @ R
+    return R
+
+
+def rotation_of_samples(model: OrientationModel, samples: np.ndarray) -> tuple[np.ndarray, float]:
+    """(the turn to the network's axes, the refined votes' agreement) of (P, 6) samples (steps 1 to
+    3); the coarse and fine networks take the first ``config.points`` of them, the pelvis network
+    those near the pelvis."""
+    first = samples[: model.config.points]
+    Q = SIGN_FLIPS @ principal_frame(first[:, :3])
+    votes = _predict(model.coarse, turn(np.broadcast_to(first, (len(Q), *first.shape)), Q)) @ Q
+    candidates = np.stack([refined(model, samples, R) for R in votes])
+    R, agreement = vote(candidates)
+    if agreement < MIN_AGREEMENT:
+        R = candidates[int(np.argmin([chamfer_to_bank(turn(samples, C)[:, :3], model.bank) for C in candidates]))]
     return R, agreement
 
 
@@ -170,7 +217,7 @@ class Axes:
     body_likeness: float
     #: symmetric Chamfer distance to the nearest training body, in RMS radii
     body_distance: float
-    #: the coarse vote's agreement (share of the four sign choices in the largest group), measured
+    #: the refined votes' agreement (share of the four sign choices in the largest group), measured
     #: whether or not the axes were given
     agreement: float
 
@@ -188,11 +235,23 @@ class Axes:
                 "body_distance": round(self.body_distance, 4)}
 
 
+def largest_piece(mesh: TriMesh) -> np.ndarray:
+    """(k, 3) the faces of the mesh's piece (vertex-connected) with the largest area: the body of a
+    mesh that also has eyeballs, a plinth or props."""
+    from core.mesh.quadmesh import face_components
+
+    count, label = face_components(mesh.faces, len(mesh.vertices))
+    if count <= 1:
+        return mesh.faces
+    return mesh.faces[label == np.argmax(np.bincount(label, weights=mesh.frames.area))]
+
+
 def resolve_axes(mesh: TriMesh, up=None, forward=None, checkpoint: str | Path | None = None) -> Axes:
     """The axes a learned field uses (see :func:`axes_of_samples`), from :data:`LIKENESS_POINTS`
-    fixed surface samples of ``mesh``."""
+    fixed surface samples of the mesh's largest piece (:func:`largest_piece`); the other pieces
+    follow its turn."""
     model = load_orientation_model(checkpoint)
-    return axes_of_samples(model, surface_samples(mesh.vertices, mesh.faces, LIKENESS_POINTS), up, forward)
+    return axes_of_samples(model, surface_samples(mesh.vertices, largest_piece(mesh), LIKENESS_POINTS), up, forward)
 
 
 def axes_of_samples(model: OrientationModel, samples: np.ndarray, up=None, forward=None) -> Axes:
@@ -206,7 +265,7 @@ def axes_of_samples(model: OrientationModel, samples: np.ndarray, up=None, forwa
     """
     from core.mesh.rotation import canonical_rotation, unit_direction
 
-    estimate, agreement = rotation_of_samples(model, samples[: model.config.points])
+    estimate, agreement = rotation_of_samples(model, samples)
     if up is not None and forward is not None:
         R, source = canonical_rotation(up, forward), "given"
     elif up is None and forward is None:

@@ -10,6 +10,9 @@ the frame-field network's axes (y-up, facing +z).
 
 (the continuous six-number rotation representation of Zhou et al. 2019: two vectors and
 Gram–Schmidt, so that every output is a proper rotation and the map has no jumps).
+
+:class:`PelvisLocator` is the same PointNet with a head of three numbers: where the body's pelvis
+(the midpoint of its hip joints) lies, in the input's coordinates.
 """
 from __future__ import annotations
 
@@ -65,3 +68,16 @@ class OrientationNet(nn.Module):
         g = self.points(x).amax(dim=1)
         out = self.head(g)
         return rotation_from_vectors(out[:, :3], out[:, 3:])
+
+
+class PelvisLocator(nn.Module):
+    """(B, P, 6) centred, scaled points with normals -> (B, 3) the pelvis's position among them."""
+
+    def __init__(self, config: OrientationConfig = OrientationConfig()):
+        super().__init__()
+        self.config = config
+        self.points = _mlp([6, *config.point_widths], last_activation=True)
+        self.head = _mlp([config.point_widths[-1], *config.head_widths, 3], last_activation=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.points(x).amax(dim=1))

@@ -39,7 +39,15 @@ def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, seed: i
 
     Inputs: vertices (n, 3), faces (m, 3). The draw is fixed by ``seed``.
     """
+    return normalised_surface_samples(vertices, faces, count, seed)[0]
+
+
+def normalised_surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int,
+                               seed: int = 0) -> tuple[np.ndarray, np.ndarray, float]:
+    """(:func:`surface_samples`, the centre (3,) and the scale they were normalised by): a point x
+    of the mesh is at (x - centre) / scale among the samples."""
     samples = world_surface_samples(vertices, faces, count, seed)
-    p = samples[:, :3] - surface_centroid(vertices, faces)
-    p /= max(np.sqrt((p**2).sum(axis=1).mean()), 1e-300)
-    return np.concatenate([p, samples[:, 3:]], axis=1)
+    centre = surface_centroid(vertices, faces)
+    p = samples[:, :3] - centre
+    scale = max(float(np.sqrt((p**2).sum(axis=1).mean())), 1e-300)
+    return np.concatenate([p / scale, samples[:, 3:]], axis=1), centre, scale
