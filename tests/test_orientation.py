@@ -10,6 +10,7 @@ from core.learned.orientation import (
     MIN_AGREEMENT,
     PELVIS_RADIUS,
     Axes,
+    largest_piece,
     pelvis_crop,
     resolve_axes,
     vote,
@@ -83,6 +84,18 @@ def test_the_shipped_model_finds_a_turned_bodys_axes(body):
         up_error = np.degrees(np.arccos(np.clip(est.up @ truth[1], -1, 1)))
         assert up_error < 10.0 and rotation_angles_deg(est.rotation, truth) < 15.0
         assert est.body_likeness > LIKENESS_THRESHOLD and est.agreement == 1.0  # all four sign choices agree
+
+
+@pytest.mark.slow
+def test_separate_pieces_follow_the_largest_one(body):
+    from meshes import cube
+
+    c, t = cube(8, quads=False)
+    on_a_box = TriMesh(np.vstack([body.vertices, c * [6.0, 0.5, 3.0] + [0.0, -8.7, 0.0]]),
+                       np.vstack([body.faces, t + len(body.vertices)]))
+    assert np.array_equal(largest_piece(on_a_box), body.faces)
+    alone, with_box = resolve_axes(body), resolve_axes(on_a_box)
+    assert np.allclose(alone.rotation, with_box.rotation) and alone.agreement == with_box.agreement
 
 
 @pytest.mark.slow
