@@ -146,8 +146,9 @@ class FieldAxes(BaseModel):
     up: list[float] = Field(description="the mesh's up direction used")
     forward: list[float] = Field(description="the direction the body faces, used")
     source: str = Field(description="given, estimated, 'given up, estimated forward' or 'given forward, estimated up'")
-    agreement: float | None = Field(None, description="share of the orientation estimator's four votes in its largest "
-                                    "agreeing group (1: a body the networks know; below 0.5, auto uses curvature)")
+    agreement: float | None = Field(None, description="share of the orientation estimator's four refined votes in its "
+                                    "largest agreeing group (0.5 or 1 on bodies the networks know; below 0.5, auto uses "
+                                    "curvature)")
     body_likeness: float = Field(description="share of the validation bodies that are at least as far from the training "
                                  "bodies (about 0.5 for a typical body, 0 beyond all of them); method=auto uses "
                                  "curvature below 0.02")
