@@ -87,6 +87,29 @@ def test_the_shipped_model_finds_a_turned_bodys_axes(body):
 
 
 @pytest.mark.slow
+def test_the_pelvis_network_finds_the_axes_under_a_torso_that_leans_back(makehuman_body):
+    """A split leap with the arms overhead and the spine bent back 40° over an upright pelvis: the
+    pelvis's up axis comes within 12°, where the whole-body networks alone follow the torso (over 25°)."""
+    from dataclasses import replace
+
+    from core.learned.orientation import LIKENESS_POINTS, axes_of_samples, load_orientation_model
+    from training.makehuman import load_model
+
+    turns = {bone: [np.radians(-10.0), 0.0, 0.0] for bone in ("spine04", "spine03", "spine02", "spine01")}
+    turns.update({"upperarm01.L": [0.0, 0.0, np.radians(130.0)], "upperarm01.R": [0.0, 0.0, np.radians(-130.0)],
+                  "upperleg01.L": [np.radians(-80.0), 0.0, 0.0], "upperleg01.R": [np.radians(50.0), 0.0, 0.0]})
+    neutral = dict(gender=0.5, age=0.5, muscle=0.5, weight=0.5, height=0.5, proportions=0.5,
+                   ethnic=dict(african=1 / 3, asian=1 / 3, caucasian=1 / 3), details={})
+    V, Q, _ = load_model(str(makehuman_body.parents[1])).posed_body(neutral, {"source": "bones", "turns": turns})
+    R = random_rotation(3)
+    samples = surface_samples(V @ R.T, triangulate_quads(Q), LIKENESS_POINTS)
+    model = load_orientation_model()
+    up_error = lambda m: np.degrees(np.arccos(np.clip(axes_of_samples(m, samples).up @ R[:, 1], -1, 1)))  # noqa: E731
+    assert model.locator is not None and up_error(model) < 12.0
+    assert up_error(replace(model, locator=None, pelvis=None)) > 25.0
+
+
+@pytest.mark.slow
 def test_separate_pieces_follow_the_largest_one(body):
     from meshes import cube
 
