@@ -53,10 +53,6 @@ FINE_MAX_DEG = 30.0
 COARSE_JITTER_DEG = 10.0
 #: how far (RMS radii) the pelvis network's crops are centred off the true pelvis, as the locator's are
 LOCATOR_JITTER = 0.05
-#: chance that a coarse, fine or locator training body stands on a box (:func:`on_a_plinth`), and
-#: the range of the box's share of the samples
-PLINTH_CHANCE = 0.2
-PLINTH_SHARE = (0.1, 0.35)
 BANK_SIZE = 256
 
 
@@ -197,46 +193,12 @@ def _picks(n: int, points: int, size: int, rng: np.random.Generator) -> np.ndarr
     return np.stack([rng.choice(n, size=points, replace=False) for _ in range(size)])
 
 
-def box_samples(low: np.ndarray, high: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
-    """(count, 6) area-uniform samples of the surface of the axis-aligned box [low, high], with outward normals."""
-    size = high - low
-    areas = np.array([size[1] * size[2], size[0] * size[2], size[0] * size[1]]).repeat(2)
-    side = rng.choice(6, size=count, p=areas / areas.sum())
-    axis, upper = side // 2, side % 2
-    points = low + rng.uniform(size=(count, 3)) * size
-    points[np.arange(count), axis] = np.where(upper, high[axis], low[axis])
-    normals = np.zeros((count, 3))
-    normals[np.arange(count), axis] = np.where(upper, 1.0, -1.0)
-    return np.concatenate([points, normals], axis=1)
-
-
-def on_a_plinth(x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
-    """(P, 6) samples of a body in its own axes with :data:`PLINTH_SHARE` of them replaced by a box
-    under its feet (a scan on a plinth), centred and scaled again; with the centre and scale of
-    that renormalisation (a point p of the body is now at (p - centre) / scale)."""
-    height = np.ptp(x[:, 1])
-    feet = x[x[:, 1] <= x[:, 1].min() + 0.1 * height, :3].mean(axis=0)
-    half = np.array([rng.uniform(0.1, 0.3), 0.0, rng.uniform(0.08, 0.25)]) * height
-    top = x[:, 1].min() - rng.uniform(0.0, 0.02) * height
-    low = np.array([feet[0] - half[0], top - rng.uniform(0.02, 0.15) * height, feet[2] - half[2]])
-    high = np.array([feet[0] + half[0], top, feet[2] + half[2]])
-    count = int(rng.uniform(*PLINTH_SHARE) * len(x))
-    out = x.copy()
-    out[rng.choice(len(x), size=count, replace=False)] = box_samples(low, high, count, rng)
-    centre = out[:, :3].mean(axis=0)
-    scale = float(np.sqrt(((out[:, :3] - centre) ** 2).sum(axis=1).mean()))
-    out[:, :3] = (out[:, :3] - centre) / scale
-    return out, centre, scale
-
-
 def batch(data: np.ndarray, points: int, coarse: bool, size: int, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """(inputs (size, points, 6) turned by rotations R, targets R^T) from random bodies and samples:
     R is a jittered, randomly signed principal frame for the coarse network, a rotation of at
     most FINE_MAX_DEG for the fine one."""
     bodies = rng.integers(len(data), size=size)
     x = data[bodies[:, None], _picks(data.shape[1], points, size, rng)]
-    for i in np.flatnonzero(rng.uniform(size=size) < PLINTH_CHANCE):
-        x[i] = on_a_plinth(x[i], rng)[0]
     if coarse:
         frames = np.stack([principal_frame(b[:, :3]) for b in x])
         R = random_rotations(size, COARSE_JITTER_DEG, rng) @ SIGN_FLIPS[rng.integers(4, size=size)] @ frames
@@ -249,12 +211,8 @@ def locator_batch(sets: PointSets, points: int, size: int, rng: np.random.Genera
     """(inputs (size, points, 6) turned by rotations R of at most FINE_MAX_DEG, targets: R @ pelvis)."""
     bodies = rng.integers(len(sets.samples), size=size)
     x = sets.samples[bodies[:, None], _picks(sets.samples.shape[1], points, size, rng)]
-    pelvis = sets.pelvis[bodies].astype(np.float64)
-    for i in np.flatnonzero(rng.uniform(size=size) < PLINTH_CHANCE):
-        x[i], centre, scale = on_a_plinth(x[i], rng)
-        pelvis[i] = (pelvis[i] - centre) / scale
     R = random_rotations(size, FINE_MAX_DEG, rng)
-    target = np.einsum("bij,bj->bi", R, pelvis)
+    target = np.einsum("bij,bj->bi", R, sets.pelvis[bodies])
     return torch.as_tensor(turn(x, R), dtype=torch.float32), torch.as_tensor(target, dtype=torch.float32)
 
 
@@ -354,8 +312,8 @@ def train_orientation(options: OrientationTrainOptions) -> dict:
         if key not in nets:
             nets[key] = train_net(NETWORKS[key](config), draw, steps, options.lr, options.seed + k, key)
             trained_with[f"{key}_steps"] = steps
-    bank = train.samples[np.random.default_rng(options.seed).choice(len(train.samples), BANK_SIZE, replace=False),
-                         :LIKENESS_POINTS, :3]
+    picks = np.random.default_rng(options.seed).choice(len(train.samples), min(BANK_SIZE, len(train.samples)), replace=False)
+    bank = train.samples[picks, :LIKENESS_POINTS, :3]
     uncalibrated = OrientationModel(config, nets["coarse"], nets["fine"], bank, np.zeros(1), {}, nets["locator"], nets["pelvis"])
     turns = np.stack([random_rotations(3, None, np.random.default_rng(10_000 + k)) for k in range(len(val.samples))])
     metrics = up_errors(uncalibrated, val.samples[:, :LIKENESS_POINTS], turns)
