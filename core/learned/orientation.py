@@ -2,7 +2,8 @@
 
 The frame-field network was trained on y-up bodies facing +z. When a request does not declare
 its axes, :func:`resolve_axes` finds them with the orientation networks
-(:mod:`core.learned.orientation_network`), in four steps on fixed surface samples of the mesh:
+(:mod:`core.learned.orientation_network`), in four steps on fixed surface samples of the mesh's
+largest piece (:func:`largest_piece`):
 
 1. Coarse: the samples are turned into their principal axes (:func:`principal_frame`), whose
    signs are ambiguous, so each of the four sign choices of a proper rotation is tried: the
