@@ -34,15 +34,17 @@ from scipy.spatial.transform import Rotation
 
 from core.learned.orientation import (
     LIKENESS_POINTS,
+    NETWORKS,
     ORIENTATION_FORMAT,
     SIGN_FLIPS,
     OrientationModel,
     axes_of_samples,
+    networks_in,
     pelvis_crop,
     principal_frame,
     turn,
 )
-from core.learned.orientation_network import OrientationConfig, OrientationNet, PelvisLocator
+from core.learned.orientation_network import OrientationConfig, PelvisLocator
 from core.mesh.quadmesh import triangulate_quads
 from core.mesh.rotation import rotation_angles_deg
 from core.mesh.sampling import normalised_surface_samples
@@ -276,20 +278,11 @@ def up_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -
             "rotation_p98_deg": float(np.percentile(rot_err, 98)), "distances": distances}
 
 
-NETWORKS = {"coarse": OrientationNet, "fine": OrientationNet, "locator": PelvisLocator, "pelvis": OrientationNet}
-
-
 def networks_of(path: str, config: OrientationConfig) -> tuple[dict[str, torch.nn.Module], dict]:
-    """The networks an orientation checkpoint has (of :data:`NETWORKS`) and the options they were
-    trained with (its bank and calibration are not read)."""
+    """The networks an orientation checkpoint has (of :data:`core.learned.orientation.NETWORKS`) and
+    the options they were trained with (its bank and calibration are not read)."""
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    nets = {}
-    for key, kind in NETWORKS.items():
-        if key in ckpt:
-            nets[key] = kind(config)
-            nets[key].load_state_dict(ckpt[key])
-            nets[key].eval()
-    return nets, dict(ckpt.get("options", {}))
+    return networks_in(ckpt, config), dict(ckpt.get("options", {}))
 
 
 def train_orientation(options: OrientationTrainOptions) -> dict:

@@ -40,7 +40,7 @@ import torch
 
 from core.errors import MeshError
 from core.learned.checkpoint_file import checkpoint_key
-from core.learned.orientation_network import OrientationConfig, OrientationNet, PelvisLocator
+from core.learned.orientation_network import OrientationConfig, OrientationNet, PelvisLocator, PointNet
 from core.mesh import TriMesh
 from core.mesh.rotation import chordal_mean, rotation_angles_deg
 from core.mesh.sampling import surface_samples
@@ -60,6 +60,8 @@ PELVIS_RADIUS = 0.7
 PELVIS_STEPS = 2
 #: a crop with fewer samples (the locator lost the pelvis: no body) leaves the estimate as it is
 PELVIS_MIN_SAMPLES = 32
+#: a checkpoint's networks by key: the coarse and fine rotations (steps 1, 2), the pelvis locator and network (step 3)
+NETWORKS = {"coarse": OrientationNet, "fine": OrientationNet, "locator": PelvisLocator, "pelvis": OrientationNet}
 #: below this body likeness (farther from the training bodies than 98 % of the validation bodies),
 #: method=auto uses the curvature field instead of the network
 LIKENESS_THRESHOLD = 0.02
@@ -101,25 +103,28 @@ def _load(path: str, _mtime: int, _size: int) -> OrientationModel:
         if not isinstance(ckpt, dict) or ckpt.get("format") != ORIENTATION_FORMAT:
             raise ValueError(f"not a {ORIENTATION_FORMAT} checkpoint")
         config = OrientationConfig.from_dict(ckpt["config"])
-        nets = []
-        for key in ("coarse", "fine"):
-            net = OrientationNet(config)
-            net.load_state_dict(ckpt[key])
-            nets.append(net.eval())
-        locator = pelvis = None
-        if "locator" in ckpt:
-            locator = PelvisLocator(config)
-            locator.load_state_dict(ckpt["locator"])
-            pelvis = OrientationNet(config)
-            pelvis.load_state_dict(ckpt["pelvis"])
-            locator, pelvis = locator.eval(), pelvis.eval()
+        nets = networks_in(ckpt, config)
+        if "coarse" not in nets or "fine" not in nets or ("locator" in nets) != ("pelvis" in nets):
+            raise ValueError("the coarse and fine networks, and the pelvis locator and network together, are needed")
         bank = ckpt["bank"].float().numpy()
         val_distances = np.sort(ckpt["val_distances"].double().numpy())
     except Exception as exc:  # torch.load's pickle/zip errors, missing keys, shape mismatches
         raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable orientation checkpoint: "
                         f"{str(exc).splitlines()[0][:200]}") from None
-    meta = {k: v for k, v in ckpt.items() if k not in ("coarse", "fine", "locator", "pelvis", "bank", "val_distances")}
-    return OrientationModel(config, nets[0], nets[1], bank, val_distances, meta, locator, pelvis)
+    meta = {k: v for k, v in ckpt.items() if k not in (*NETWORKS, "bank", "val_distances")}
+    return OrientationModel(config, nets["coarse"], nets["fine"], bank, val_distances, meta, nets.get("locator"),
+                            nets.get("pelvis"))
+
+
+def networks_in(ckpt: dict, config: OrientationConfig) -> dict[str, PointNet]:
+    """The networks of :data:`NETWORKS` that a loaded checkpoint holds, in evaluation mode."""
+    nets = {}
+    for key, kind in NETWORKS.items():
+        if key in ckpt:
+            nets[key] = kind(config)
+            nets[key].load_state_dict(ckpt[key])
+            nets[key].eval()
+    return nets
 
 
 def turn(samples: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -141,7 +146,7 @@ def principal_frame(points: np.ndarray) -> np.ndarray:
     return P
 
 
-def _predict(net: OrientationNet | PelvisLocator, samples: np.ndarray) -> np.ndarray:
+def _predict(net: PointNet, samples: np.ndarray) -> np.ndarray:
     with torch.no_grad():
         return net(torch.as_tensor(samples, dtype=torch.float32)).double().numpy()
 

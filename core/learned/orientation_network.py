@@ -55,29 +55,32 @@ def _mlp(widths: list[int], last_activation: bool) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-class OrientationNet(nn.Module):
-    """(B, P, 6) centred, scaled points with normals -> (B, 3, 3) rotations to the network's axes."""
+class PointNet(nn.Module):
+    """(B, P, 6) centred, scaled points with normals -> (B, outputs): a per-point MLP, max-pooled, then an MLP."""
 
-    def __init__(self, config: OrientationConfig = OrientationConfig()):
+    def __init__(self, config: OrientationConfig, outputs: int):
         super().__init__()
         self.config = config
         self.points = _mlp([6, *config.point_widths], last_activation=True)
-        self.head = _mlp([config.point_widths[-1], *config.head_widths, 6], last_activation=False)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        g = self.points(x).amax(dim=1)
-        out = self.head(g)
-        return rotation_from_vectors(out[:, :3], out[:, 3:])
-
-
-class PelvisLocator(nn.Module):
-    """(B, P, 6) centred, scaled points with normals -> (B, 3) the pelvis's position among them."""
-
-    def __init__(self, config: OrientationConfig = OrientationConfig()):
-        super().__init__()
-        self.config = config
-        self.points = _mlp([6, *config.point_widths], last_activation=True)
-        self.head = _mlp([config.point_widths[-1], *config.head_widths, 3], last_activation=False)
+        self.head = _mlp([config.point_widths[-1], *config.head_widths, outputs], last_activation=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(self.points(x).amax(dim=1))
+
+
+class OrientationNet(PointNet):
+    """(B, P, 6) centred, scaled points with normals -> (B, 3, 3) rotations to the network's axes."""
+
+    def __init__(self, config: OrientationConfig = OrientationConfig()):
+        super().__init__(config, 6)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = super().forward(x)
+        return rotation_from_vectors(out[:, :3], out[:, 3:])
+
+
+class PelvisLocator(PointNet):
+    """(B, P, 6) centred, scaled points with normals -> (B, 3) the pelvis's position among them."""
+
+    def __init__(self, config: OrientationConfig = OrientationConfig()):
+        super().__init__(config, 3)
