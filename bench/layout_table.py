@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 RESOLUTIONS = ("8k", "40k")
-METHODS = ("learned", "curvature", "gt-field")
+METHODS = ("learned", "learned-own-cones", "curvature", "gt-field")
 T40_FACES = 40000
 
 
@@ -67,7 +67,9 @@ def _field(mesh, method: str, expert):
 
     if method == "gt-field":
         return gt_field(mesh.vertices, mesh.faces, *expert)
-    return compute_field(mesh, FieldRequest(method=method, up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0]))  # upright bodies
+    own = method == "learned-own-cones"  # the network's field without the cone head's cones
+    request = FieldRequest(method="learned" if own else method, up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0], cones=not own)
+    return compute_field(mesh, request)  # upright bodies
 
 
 def _score(mesh, ff, expert, target_faces: int | None) -> dict:
@@ -88,9 +90,9 @@ def _score(mesh, ff, expert, target_faces: int | None) -> dict:
     return score
 
 
-def score_sample(job: tuple[str, dict | None]) -> dict:
+def score_sample(job: tuple[str, dict | None, tuple[str, ...], tuple[str, ...]]) -> dict:
     """All rows of one sample: {resolution: {method: layout score JSON}}, plus timings."""
-    path, from_eval = Path(job[0]), job[1]
+    path, from_eval, methods, resolutions = Path(job[0]), job[1], job[2], job[3]
     import torch
 
     torch.set_num_threads(1)
@@ -100,7 +102,7 @@ def score_sample(job: tuple[str, dict | None]) -> dict:
     row = {"sample": path.name, "pose_source": pose, "faces": {"8k": mesh.num_faces}, "seconds": {}}
     t0 = time.perf_counter()
     res: dict = {"8k": {}, "40k": {}}
-    for method in METHODS:
+    for method in methods if "8k" in resolutions else ():
         if from_eval and method in from_eval:
             res["8k"][method] = dict(from_eval[method], source="quadfield evaluate metrics.json")
             continue
@@ -108,11 +110,14 @@ def score_sample(job: tuple[str, dict | None]) -> dict:
         ff = _field(mesh, method, expert)
         res["8k"][method] = dict(_score(mesh, ff, expert, layout_faces(mesh, len(expert[1]))), field_seconds=time.perf_counter() - t)
     row["seconds"]["8k"] = time.perf_counter() - t0
+    if "40k" not in resolutions:
+        row["layout"] = res
+        return row
     t0 = time.perf_counter()
     t40 = t40_mesh(expert)
     row["faces"]["40k"] = t40.num_faces
     row["seconds"]["remesh40k"] = time.perf_counter() - t0
-    for method in METHODS:
+    for method in methods:
         t = time.perf_counter()
         ff = _field(t40, method, expert)
         tf = time.perf_counter() - t
@@ -169,8 +174,11 @@ def markdown(rows: list[dict]) -> str:
             if not sel:
                 continue
             for m in METHODS:
-                ok = [r["layout"][res][m] for r in sel if "error" not in r["layout"][res][m]]
-                failed = len(sel) - len(ok)
+                scored = [r["layout"][res][m] for r in sel if m in r["layout"].get(res, {})]
+                if not scored:
+                    continue
+                ok = [s for s in scored if "error" not in s]
+                failed = len(scored) - len(ok)
                 cells = _cells(_mean([_cols(s) for s in ok])) if ok else " | ".join(["–"] * 7)
                 lines.append(f"| {res} | {m} | {gname} | {len(ok)} ({failed}) | {cells} |")
     lines += ["", "Per body:", "", "| body | pose | resolution | method " + HEADER, "|---|---|---|---" + SEP]
@@ -178,6 +186,8 @@ def markdown(rows: list[dict]) -> str:
         pose = "dance1.bvh" if _is_dance(r) else r["pose_source"]
         for res in RESOLUTIONS:
             for m in METHODS:
+                if m not in r["layout"].get(res, {}):
+                    continue
                 s = r["layout"][res][m]
                 cells = _cells(_cols(s)) if "error" not in s else f"failed: {s['error']} |" + " |" * 6
                 lines.append(f"| {r['sample'].removesuffix('.npz')} | {pose} | {res} ({r['faces'][res]} tris) | {m} | {cells} |")
@@ -202,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--eval-json", default=None, help="metrics.json of quadfield evaluate: its 8k learned/curvature layouts")
     ap.add_argument("--table-only", action="store_true", help="only print the table of the rows file")
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    ap.add_argument("--resolutions", nargs="+", choices=RESOLUTIONS, default=list(RESOLUTIONS))
     args = ap.parse_args(argv)
     print("command: " + " ".join(shlex.quote(a) for a in [sys.executable.replace(os.getcwd() + "/", ""), *sys.argv]))
     rows_path = Path(args.rows)
@@ -215,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
             for r in ev["per_sample"]:
                 from_eval[r["sample"]] = {m: r[m]["layout"] for m in ("learned", "curvature") if "layout" in r.get(m, {})}
         done = {r["sample"] for r in read_rows(rows_path)}
-        todo = [(str(p), from_eval.get(p.name)) for p in files if p.name not in done]
+        todo = [(str(p), from_eval.get(p.name), tuple(args.methods), tuple(args.resolutions)) for p in files if p.name not in done]
         print(f"{len(files)} samples selected, {len(files) - len(todo)} already in {rows_path}, {len(todo)} to score", flush=True)
         rows_path.parent.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
@@ -228,8 +240,8 @@ def main(argv: list[str] | None = None) -> int:
             for k, row in enumerate(results, 1):
                 fh.write(json.dumps(row) + "\n")
                 fh.flush()
-                print(f"[{k}/{len(todo)}] {row['sample']} {row['pose_source']} "
-                      f"8k {row['seconds']['8k']:.0f}s remesh {row['seconds']['remesh40k']:.0f}s 40k {row['seconds']['40k']:.0f}s "
+                stages = " ".join(f"{name} {sec:.0f}s" for name, sec in row["seconds"].items())
+                print(f"[{k}/{len(todo)}] {row['sample']} {row['pose_source']} {stages} "
                       f"(elapsed {time.perf_counter() - t0:.0f}s)", flush=True)
             if pool is not None:
                 pool.close()

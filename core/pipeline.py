@@ -46,6 +46,8 @@ class FieldRequest:
     forward: list[float] | None = None
     #: where the network runs (core.learned.device: auto, cpu, cuda; None: QUADFIELD_DEVICE, else auto)
     device: str | None = None
+    #: move the learned field's cones to the cone head's predictions (core.learned.infer.place_cones)
+    cones: bool = True
 
 
 @dataclass
@@ -104,7 +106,7 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     fallback = _unknown_to_networks(axes) if request.method == "auto" else None
     if fallback:
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback})
-    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device)
+    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones)
     ff.provenance["requested"] = request.method
     if singularities:
         ff.singularities = field_singularities(mesh, ff)

@@ -155,6 +155,16 @@ class FieldAxes(BaseModel):
     body_distance: float = Field(description="Chamfer distance to the nearest training body, in RMS radii of the mesh")
 
 
+class ConePlacement(BaseModel):
+    """Whether the learned field's cones were moved to the cone head's predictions (core.learned.infer.place_cones)."""
+
+    placed: bool = Field(description="whether the cone head ran")
+    predicted: int | None = Field(None, description="cones the cone head predicted")
+    moved: int | None = Field(None, description="units of index 1/4 moved along the mesh to reach them")
+    left: int | None = Field(None, description="units of the network's own cones left where they were (no prediction within reach)")
+    reason: str | None = Field(None, description="why the cone head did not run, when it did not")
+
+
 class FieldProvenance(BaseModel):
     """How the field was made."""
 
@@ -162,6 +172,7 @@ class FieldProvenance(BaseModel):
     requested: str = Field(description="the method the request asked for (auto when it named none)")
     axes: FieldAxes | None = Field(None, description="for auto and learned: the axes used and the body likeness")
     fallback: str | None = Field(None, description="why auto used the curvature field, when it did")
+    cones: ConePlacement | None = Field(None, description="for the learned field: where its cones came from")
 
 
 class SymmetryOutcome(BaseModel):

@@ -78,6 +78,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="keep the networks this orientation checkpoint has, train the others, rebuild the likeness bank and its calibration")
     p.set_defaults(func=_cmd_train_orientation)
 
+    p = sub.add_parser("train-cones", help="train the cone head (where the expert's irregular vertices are) on the frozen frame network")
+    p.add_argument("--data", nargs="+", required=True, help="training sample folders (e.g. data/mh8k/train)")
+    p.add_argument("--val-data", required=True, help="validation sample folder (chooses the detection setting)")
+    p.add_argument("--out", default="models/cones.pt", help="checkpoint to write")
+    p.add_argument("--checkpoint", default=None, help="frame network whose features the head reads (default models/default.pt)")
+    p.add_argument("--steps", type=int, default=6000)
+    p.add_argument("--width", type=int, default=256, help="the head's hidden width")
+    p.add_argument("--rows-cache", default=None, help=".npz of the training rows: read when it holds the same samples, else written")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_cmd_train_cones)
+
 
 def _cmd_train(args) -> int:
     from training.train import TrainOptions, train
@@ -104,6 +116,15 @@ def _cmd_train_orientation(args) -> int:
         random_pose_bodies=args.random_pose_bodies, val_bodies=args.val_bodies, coarse_steps=args.coarse_steps, fine_steps=args.fine_steps,
         locator_steps=args.locator_steps, pelvis_steps=args.pelvis_steps, threads=args.threads,
         processes=args.processes, seed=args.seed, networks_from=args.networks_from))
+    return 0
+
+
+def _cmd_train_cones(args) -> int:
+    from training.cone_head import ConeTrainOptions, train_cones
+
+    train_cones(ConeTrainOptions(data=tuple(args.data), val_data=args.val_data, out=args.out, checkpoint=args.checkpoint,
+                                 steps=args.steps, width=args.width, rows_cache=args.rows_cache, threads=args.threads,
+                                 seed=args.seed))
     return 0
 
 

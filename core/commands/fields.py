@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="the direction the body faces, for the learned field (default: estimated)")
     p.add_argument("--edge-length", type=float, default=None, help="target edge length for the curvature method")
+    p.add_argument("--no-cones", action="store_true",
+                   help="keep the network's own cones (default: move them to the cone head's predictions)")
     p.set_defaults(func=_cmd_field)
 
     p = sub.add_parser("compare-fields", help="paper Table-1 metrics of a field against ground truth")
@@ -51,7 +53,7 @@ def _cmd_field(args) -> int:
     from core.pipeline import FieldRequest, compute_field
 
     mesh = load(args.input)
-    request = FieldRequest(args.method, args.checkpoint, args.edge_length, up=args.up, forward=args.forward)
+    request = FieldRequest(args.method, args.checkpoint, args.edge_length, up=args.up, forward=args.forward, cones=not args.no_cones)
     from core.commands.quad import print_provenance
 
     field = compute_field(mesh, request)

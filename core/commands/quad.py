@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--symmetry", choices=SYMMETRY_MODES, default="auto",
                    help="mirror symmetry of the quad mesh: auto (find the mesh's mirror plane; enforced when there is one), "
                         "x, y or z (the plane's normal; enforced) or none (default auto)")
+    p.add_argument("--no-cones", action="store_true",
+                   help="keep the network's own cones (default: move them to the cone head's predictions)")
     p.add_argument("--time-limit", type=float, default=None, help="seconds allowed per stage")
     p.add_argument("--report", default=None, help="write the quadrangulation report (JSON) here")
     p.set_defaults(func=_cmd_quad)
@@ -48,7 +50,7 @@ def _cmd_quad(args) -> int:
         raise MeshError("invalid_parameter", "The output must be an .obj file (OBJ keeps quads).")
     mesh = load(args.input)
     given = load_json(args.field, mesh.frames) if args.field else None
-    out = run(mesh, FieldRequest(args.method or "auto", args.checkpoint, up=args.up, forward=args.forward),
+    out = run(mesh, FieldRequest(args.method or "auto", args.checkpoint, up=args.up, forward=args.forward, cones=not args.no_cones),
               QuadRequest(args.scale, args.target_faces, args.time_limit, quality=False, symmetry=args.symmetry), given_field=given)
     write_obj(args.output, out.vertices, out.quads)
     if args.report:

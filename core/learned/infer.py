@@ -7,6 +7,8 @@ network predicts each face on its own), and each input face takes the direction 
 resampled face closest to its barycenter (one facing the same way), turned into its own
 tangent plane, with the size interpolated there (core.learned.transfer); on an input finer
 than the network's mesh the same smoothing then evens out the patches that one frame covers.
+Last, where a cone head is shipped (models/cones.pt, core.learned.cone_head), the field's cones
+are moved to the vertices nearest the cones it predicts (core.fields.cones).
 """
 from __future__ import annotations
 
@@ -16,9 +18,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from core.fields.cones import relocate_cones
 from core.fields.frame_field import FrameField
 from core.fields.smoothing import smooth_frames
 from core.learned.checkpoint_file import checkpoint_key
+from core.learned.cone_head import DEFAULT_CONE_HEAD, ConeModel, Cones, backbone_fingerprint, detect_cones, load_cone_head
 from core.learned.config import NetworkConfig
 from core.learned.device import inference_device
 from core.learned.network import FrameFieldNet, prepare
@@ -90,9 +94,25 @@ def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, devic
     return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:])
 
 
+@torch.no_grad()
+def predict_with_cones(model: FrameFieldNet, cone_model: ConeModel, vertices: np.ndarray, faces: np.ndarray,
+                       device: str | None = None) -> tuple[np.ndarray, np.ndarray, Cones]:
+    """:func:`predict`'s (u, v), and the cone head's cones (positions in mesh units), from one pass."""
+    device = inference_device(device)
+    mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
+    frames_out, features = model.to(device).with_features(mi.to(device))
+    out = frames_out.double().cpu().numpy() * mi.scale
+    head_out = cone_model.head.to(device)(features).double().cpu().numpy()
+    as_np = lambda t: t.numpy().astype(np.float64)
+    cones = detect_cones(head_out, as_np(mi.p), as_np(mi.x), as_np(mi.y), cone_model.detection)
+    cones.positions = cones.positions * mi.scale + mi.center
+    fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
+    return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:]), cones
+
+
 def learned_field(
     mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES,
-    axes: Axes | None = None, device: str | None = None,
+    axes: Axes | None = None, device: str | None = None, cones: bool = True, cone_checkpoint: str | Path | None = None,
 ) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
 
@@ -102,24 +122,69 @@ def learned_field(
     passed already resolved. The mesh is turned to the network's axes for inference and the field
     turned back; its ``provenance`` records the axes. ``smoothing_passes=0`` gives the network's
     raw per-face predictions.
+
+    ``cones``: move the field's cones to the cone head's (``cone_checkpoint``, default models/cones.pt,
+    used when that file exists and was trained on this frame network); ``provenance["cones"]`` says
+    what was done.
     """
     model, _ = load_checkpoint(checkpoint)
     axes = axes if axes is not None else resolve_axes(mesh, up, forward)
-    field = _learned_field(model, mesh, axes.rotation, smoothing_passes, device)
-    field.provenance = {"method": "learned", "axes": axes.to_json()}
+    cone_model, note = _cone_model(model, cones, cone_checkpoint)
+    field, placed = _learned_field(model, mesh, axes.rotation, smoothing_passes, device, cone_model)
+    field.provenance = {"method": "learned", "axes": axes.to_json(), "cones": placed or note}
     return field
 
 
-def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int, device: str | None) -> FrameField:
+def _cone_model(model: FrameFieldNet, cones: bool, path: str | Path | None) -> tuple[ConeModel | None, dict]:
+    """The cone head to use (None: none), and the provenance note of why not."""
+    if not cones:
+        return None, {"placed": False, "reason": "not asked for"}
+    if path is None and not DEFAULT_CONE_HEAD.is_file():
+        return None, {"placed": False, "reason": "no cone head is installed"}
+    cone_model = load_cone_head(path)
+    if cone_model.backbone != _fingerprint(model):
+        if path is not None:
+            raise MeshError("invalid_checkpoint", f"The cone head '{path}' was trained on another frame network.")
+        return None, {"placed": False, "reason": "the cone head was trained on another frame network"}
+    return cone_model, {}
+
+
+@lru_cache(maxsize=4)
+def _fingerprint(model: FrameFieldNet) -> str:
+    return backbone_fingerprint(model)
+
+
+def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int, device: str | None,
+                   cone_model: ConeModel | None = None) -> tuple[FrameField, dict]:
     V, F = resample_for_network(mesh, model.config.target_faces)
-    u, v = predict(model, V @ R.T, F, device)
+    if cone_model is None:
+        u, v = predict(model, V @ R.T, F, device)
+    else:
+        u, v, cones = predict_with_cones(model, cone_model, V @ R.T, F, device)
+        cones.positions = cones.positions @ R
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:
-        return FrameField.from_world(mesh.frames, u, v)
-    field = transfer(V, F, u, v, mesh)
-    if mesh.num_faces <= len(F):
-        return field
-    # a finer input holds each resampled face's frame on a patch of its faces: even the patches out
-    u, v = smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, smoothing_passes, SMOOTHING_WEIGHT)
-    return FrameField.from_world(field.frames, u, v)
+        field = FrameField.from_world(mesh.frames, u, v)
+    else:
+        field = transfer(V, F, u, v, mesh)
+        if mesh.num_faces > len(F):
+            # a finer input holds each resampled face's frame on a patch of its faces: even the patches out
+            u, v = smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, smoothing_passes, SMOOTHING_WEIGHT)
+            field = FrameField.from_world(field.frames, u, v)
+    if cone_model is None:
+        return field, {}
+    return place_cones(mesh, field, cones, cone_model)
+
+
+def place_cones(mesh: TriMesh, field: FrameField, cones: Cones, cone_model: ConeModel) -> tuple[FrameField, dict]:
+    """``field`` with its cones moved to the mesh vertices nearest the predicted ``cones``, and the
+    provenance record of what moved."""
+    from scipy.spatial import cKDTree
+
+    if len(cones) == 0:
+        return field, {"placed": True, "predicted": 0, "moved": 0, "left": 0}
+    targets = np.asarray(cKDTree(mesh.vertices).query(cones.positions)[1], np.int64)
+    reach = cone_model.reach * float(np.sqrt(mesh.frames.area.sum()))
+    moved, move = relocate_cones(mesh, field, targets, cones.index4, reach, cone_model.hold)
+    return moved, {"placed": True, "predicted": len(cones), "moved": move.moved, "left": move.left}

@@ -133,6 +133,17 @@ class FrameFieldNet(nn.Module):
 
     def forward(self, mesh: MeshInput, face_ids: torch.Tensor | None = None) -> torch.Tensor:
         """(m', 4) = (u_x, u_y, v_x, v_y) in normalised units for ``face_ids`` (default all faces)."""
+        return self.frames_from(self.head(self.head_input(mesh, face_ids)), mesh, face_ids)
+
+    def with_features(self, mesh: MeshInput) -> tuple[torch.Tensor, torch.Tensor]:
+        """(m, 4) frames as :meth:`forward` gives them, and (m, c) per-face features: the head's input and
+        its last hidden layer, which the cone head (core.learned.cone_head) reads."""
+        head_in = self.head_input(mesh)
+        hidden = self.head[:-1](head_in)
+        return self.frames_from(self.head[-1](hidden), mesh), torch.cat([head_in, hidden], 1)
+
+    def head_input(self, mesh: MeshInput, face_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """[L(f), G, p_f, x_f, y_f, n_f] per face of ``face_ids`` (default all faces)."""
         sel = (lambda t: t) if face_ids is None else (lambda t: t[face_ids])
         p = sel(mesh.p)
         parts = []
@@ -143,9 +154,15 @@ class FrameFieldNet(nn.Module):
             g = self.global_net(torch.cat([mesh.positions, mesh.normals], 1)).max(0).values
             parts.append(g.expand(p.shape[0], -1))
         parts += [p, x, y, n]
-        out = self.head(torch.cat(parts, 1)) * self.config.size_unit
+        return torch.cat(parts, 1)
+
+    def frames_from(self, head_out: torch.Tensor, mesh: MeshInput, face_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """The head's raw outputs -> (m', 4) local (u, v) in normalised units."""
+        out = head_out * self.config.size_unit
         if not self.config.predict_world:
             return out
+        sel = (lambda t: t) if face_ids is None else (lambda t: t[face_ids])
+        x, y = sel(mesh.x), sel(mesh.y)
         u, v = out[:, :3], out[:, 3:6]
         local = torch.stack([(u * x).sum(1), (u * y).sum(1), (v * x).sum(1), (v * y).sum(1)], 1)
         return local + out[:, 6:] if self.config.local_frame else local

@@ -1,0 +1,128 @@
+"""Cone placement: prescribed cones come out where they were put; the cone head's voting and training."""
+import numpy as np
+import pytest
+import torch
+from meshes import cube, sphere
+
+from core.fields.cones import relocate_cones
+from core.fields.frame_field import FrameField
+from core.fields.singularities import field_singularities
+from core.learned.cone_head import OFFSET_UNIT, Detection, detect_cones, load_cone_head
+from core.learned.infer import learned_field, load_checkpoint
+from core.learned.network import prepare
+from core.mesh import TriMesh
+
+torch.set_num_threads(1)
+
+
+def combed_sphere(subdivisions: int = 4) -> tuple[TriMesh, FrameField]:
+    """An icosphere with the field of a constant direction projected onto it: its cones sit at the two poles."""
+    mesh = TriMesh(*sphere(subdivisions))
+    n = mesh.frames.n
+    u = np.array([1.0, 0.0, 0.0]) - n * n[:, :1]
+    u = 0.05 * u / np.linalg.norm(u, axis=1, keepdims=True)
+    return mesh, FrameField.from_world(mesh.frames, u, np.cross(n, u))
+
+
+def cube_corner_vertices(mesh: TriMesh) -> np.ndarray:
+    corners = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]) / np.sqrt(3)
+    return np.argmin(np.linalg.norm(mesh.vertices[None] - corners[:, None], axis=2), axis=1)
+
+
+def cones_of(mesh: TriMesh, ff: FrameField) -> dict[int, float]:
+    return {r["vertex"]: r["index"] for r in field_singularities(mesh, ff)}
+
+
+@pytest.mark.parametrize("hold", [0.3, 1.0])
+def test_prescribed_cones_come_out_where_they_were_put(hold):
+    mesh, ff = combed_sphere()
+    targets = cube_corner_vertices(mesh)
+    before = cones_of(mesh, ff)
+    assert not set(before) & set(targets.tolist()) and sum(before.values()) == 2.0  # all near the poles, none at a corner
+    moved, move = relocate_cones(mesh, ff, targets, np.ones(8, np.int64), reach=10.0, hold=hold)
+    assert cones_of(mesh, moved) == {int(t): 0.25 for t in targets}
+    assert move.left == 0 and sorted(move.singular.tolist()) == sorted(targets.tolist())
+    # lengths and skew stay: only directions turn
+    np.testing.assert_allclose(np.linalg.norm(moved.local_u, axis=1), np.linalg.norm(ff.local_u, axis=1))
+    np.testing.assert_allclose(np.linalg.norm(moved.local_v, axis=1), np.linalg.norm(ff.local_v, axis=1))
+
+
+def test_cones_already_in_place_leave_the_field_as_it_is():
+    mesh, ff = combed_sphere()
+    placed, _ = relocate_cones(mesh, ff, cube_corner_vertices(mesh), np.ones(8, np.int64), reach=10.0)
+    cones = cones_of(mesh, placed)
+    again, move = relocate_cones(mesh, placed, np.array(list(cones)), np.ones(len(cones), np.int64), reach=10.0)
+    assert move.moved == 0
+    np.testing.assert_allclose(again.local_u, placed.local_u, atol=1e-9)
+
+
+def test_cones_out_of_reach_stay_where_they_are():
+    mesh, ff = combed_sphere()
+    before = cones_of(mesh, ff)
+    moved, move = relocate_cones(mesh, ff, cube_corner_vertices(mesh), np.ones(8, np.int64), reach=0.05)
+    assert move.moved == 0 and cones_of(mesh, moved) == before
+
+
+def test_votes_near_a_point_make_one_cone_there():
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(40, 3)) * 0.01
+    x = np.tile([1.0, 0.0, 0.0], (40, 1))
+    y = np.tile([0.0, 1.0, 0.0], (40, 1))
+    cone = np.array([0.002, -0.003, 0.0])
+    out = np.full((40, 6), -10.0)
+    out[:, 0] = 5.0  # every face: a +1/4 cone near
+    out[:, 2:4] = (cone - p)[:, :2] / OFFSET_UNIT  # pointing at it in the plane z = 0
+    found = detect_cones(out, p * [1, 1, 0], x, y, Detection(threshold=0.5, radius=0.004, mass=1.0))
+    assert len(found) == 1 and found.index4.tolist() == [1]
+    np.testing.assert_allclose(found.positions[0], cone, atol=1e-12)
+    weak = detect_cones(out, p * [1, 1, 0], x, y, Detection(threshold=0.5, radius=0.004, mass=100.0))
+    assert len(weak) == 0  # 40 votes of probability ~1 do not reach a mass of 100
+
+
+def test_features_pass_gives_the_same_frames():
+    model, _ = load_checkpoint()
+    V, F = cube(10, quads=False)
+    mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
+    with torch.no_grad():
+        frames, features = model.with_features(mi)
+        torch.testing.assert_close(frames, model(mi))
+    assert features.shape == (len(F), model.head[0].in_features + model.head[2].out_features)
+
+
+def test_learned_field_says_whether_it_placed_cones():
+    mesh = TriMesh(*cube(12, quads=False))
+    off = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1], cones=False)
+    assert off.provenance["cones"] == {"placed": False, "reason": "not asked for"}
+    on = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1])
+    cones = on.provenance["cones"]
+    assert cones["placed"] is True and cones["moved"] >= 0
+    assert load_cone_head().backbone  # the shipped head reads the shipped network
+
+
+def write_cube_sample(path, n_tri: int, n_quad: int, size: float, seed: int):
+    """A cube (triangles) with its expert: a quad cube of the same surface, 8 valence-3 corners."""
+    R = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))[0] * 0.2  # small turn
+    R = np.linalg.qr(np.eye(3) + R)[0]
+    tv, tf = cube(n_tri, quads=False)
+    qv, qf = cube(n_quad)
+    np.savez(path, tri_vertices=(tv * size) @ R.T, tri_faces=tf, quad_vertices=(qv * size) @ R.T, quad_faces=qf)
+
+
+def test_train_cones_writes_a_head_the_field_uses(tmp_path):
+    from training.cone_head import DETECTIONS, ConeTrainOptions, train_cones
+
+    for i, (n, size) in enumerate([(14, 1.0), (16, 1.3), (12, 0.8)]):
+        (tmp_path / "train").mkdir(exist_ok=True)
+        write_cube_sample(tmp_path / "train" / f"s{i}.npz", n, 6, size, i)
+    (tmp_path / "val").mkdir()
+    write_cube_sample(tmp_path / "val" / "v0.npz", 15, 6, 1.1, 9)
+    out = tmp_path / "cones.pt"
+    metrics = train_cones(ConeTrainOptions(data=(str(tmp_path / "train"),), val_data=str(tmp_path / "val"),
+                                           out=str(out), steps=60, batch=256))
+    for key in ("recall_2", "precision_2", "recall_4", "precision_4"):
+        assert 0.0 <= metrics[key] <= 1.0
+    head = load_cone_head(out)
+    assert head.detection in DETECTIONS
+    mesh = TriMesh(*cube(12, quads=False))
+    ff = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1], cone_checkpoint=out)
+    assert ff.provenance["cones"]["placed"] is True

@@ -1,0 +1,245 @@
+"""`quadfield train-cones`: the cone head (core.learned.cone_head) on the frozen frame network.
+
+Data: every training sample's triangle mesh T'' through the frame network
+(:meth:`core.learned.network.FrameFieldNet.with_features`), and per face where the expert's
+irregular vertices are (valence 3: index +¼, valence 5: −¼, from the sample's quad mesh Q): for
+each sign the distance from the face's barycenter to the nearest one and its offset in the
+face's (x, y) frame, in the network's normalisation. Faces within :data:`KEEP_NEAR` of a cone are
+all kept; of the others a share :data:`FAR_SHARE`, drawn at random.
+
+Training: the "near" logits by binary cross-entropy (near: within
+:data:`core.learned.cone_head.NEAR`), the offsets by L1 where the face lies within
+:data:`core.learned.cone_head.OFFSET_REACH` of its cone, the two summed.
+
+Choosing the detection: the validation meshes' cones are detected with each setting of
+:data:`DETECTIONS` and scored against their experts' irregular vertices (recall and precision
+within 2 and 4 expert median edge lengths, in 3D); the best mean F1 within 2 edges is kept.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from core.learned.cone_head import (
+    CONE_HEAD_FORMAT,
+    NEAR,
+    OFFSET_REACH,
+    OFFSET_UNIT,
+    SIGNS,
+    ConeHead,
+    Detection,
+    backbone_fingerprint,
+    detect_cones,
+)
+from core.learned.infer import load_checkpoint
+from core.learned.network import prepare
+from core.mesh.quadmesh import irregular_vertices
+
+#: faces this close (normalised units) to a cone of either sign are all training rows
+KEEP_NEAR = 0.03
+#: ... and this share of the others
+FAR_SHARE = 0.15
+#: the detection settings tried on the validation split
+DETECTIONS = tuple(Detection(t, r, m) for t in (0.5, 0.6) for r in (0.006, 0.008, 0.010) for m in (1.0, 1.5))
+#: weight of the offsets' L1 (in normalised units) against the logits' cross-entropy
+OFFSET_WEIGHT = 30.0
+#: expert median edge lengths within which a detected cone counts as found
+MATCH_EDGES = (2.0, 4.0)
+
+
+@dataclass
+class ConeTrainOptions:
+    data: tuple[str, ...]
+    val_data: str
+    out: str = "models/cones.pt"
+    checkpoint: str | None = None
+    steps: int = 6000
+    batch: int = 4096
+    lr: float = 1e-3
+    width: int = 256
+    reach: float = 0.02
+    hold: float = 0.3
+    threads: int = 1
+    seed: int = 0
+    #: .npz file holding the training rows: read when it exists, else written after they are built
+    rows_cache: str | None = None
+
+
+@dataclass
+class ExpertCones:
+    """A sample's expert cones in the network's normalisation, and the expert's median edge length there."""
+
+    positions: np.ndarray  # (c, 3)
+    index4: np.ndarray  # (c,)
+    edge: float
+
+
+def sample_files(folder: str | Path) -> list[Path]:
+    """The sample files of a dataset split folder (e.g. data/mh8k/train), in name order."""
+    files = sorted(Path(folder).glob("*.npz"))
+    if not files:
+        raise FileNotFoundError(f"no samples (*.npz) in '{folder}'")
+    return files
+
+
+def expert_cones(quad_vertices: np.ndarray, quad_faces: np.ndarray, center: np.ndarray, scale: float) -> ExpertCones:
+    irregular = irregular_vertices(quad_faces, len(quad_vertices))
+    ids = [irregular.get(4 - sign, np.zeros(0, np.int64)) for sign in SIGNS]
+    positions = (quad_vertices[np.concatenate(ids)] - center) / scale
+    index4 = np.concatenate([np.full(len(i), sign) for i, sign in zip(ids, SIGNS)])
+    edge = float(np.median(np.linalg.norm(quad_vertices[quad_faces[:, 0]] - quad_vertices[quad_faces[:, 1]], axis=1))) / scale
+    return ExpertCones(positions, index4, edge)
+
+
+def cone_targets(p: np.ndarray, x: np.ndarray, y: np.ndarray, cones: ExpertCones) -> np.ndarray:
+    """(m, 3·signs): per sign, the distance to the nearest expert cone and its offset (x, y) in the face's frame."""
+    cols = []
+    for sign in SIGNS:
+        C = cones.positions[cones.index4 == sign]
+        if len(C) == 0:  # no cone of this sign anywhere: never near, no offset to learn
+            cols += [np.full(len(p), np.inf), np.zeros(len(p)), np.zeros(len(p))]
+            continue
+        dist, j = cKDTree(C).query(p)
+        off = C[j] - p
+        cols += [dist, (off * x).sum(1), (off * y).sum(1)]
+    return np.stack(cols, 1).astype(np.float32)
+
+
+@torch.no_grad()
+def sample_rows(model, path: Path, rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
+    """(features (k, c) float16, targets (k, 6)) of one sample's faces: all of them when ``rng`` is None,
+    else those within KEEP_NEAR of a cone and a FAR_SHARE of the rest."""
+    with np.load(path, allow_pickle=False) as z:
+        V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
+        QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
+    mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
+    _, features = model.with_features(mi)
+    as_np = lambda t: t.numpy().astype(np.float64)
+    targets = cone_targets(as_np(mi.p), as_np(mi.x), as_np(mi.y), expert_cones(QV, QF, mi.center, mi.scale))
+    if rng is None:
+        keep = np.arange(len(F))
+    else:
+        near = (targets[:, 0::3] < KEEP_NEAR).any(axis=1)
+        keep = np.nonzero(near | (rng.random(len(F)) < FAR_SHARE))[0]
+    return features.numpy()[keep].astype(np.float16), targets[keep]
+
+
+def cone_loss(out: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    loss = out.new_zeros(())
+    for k in range(len(SIGNS)):
+        dist, offset = targets[:, 3 * k], targets[:, 3 * k + 1: 3 * k + 3]
+        loss = loss + torch.nn.functional.binary_cross_entropy_with_logits(out[:, k], (dist < NEAR).float())
+        near = dist < OFFSET_REACH
+        if near.any():
+            predicted = out[near, 2 + 2 * k: 4 + 2 * k] * OFFSET_UNIT
+            loss = loss + OFFSET_WEIGHT * (predicted - offset[near]).abs().sum(1).mean()
+    return loss
+
+
+def match_scores(found: np.ndarray, found_index4: np.ndarray, cones: ExpertCones) -> list[tuple[float, float]]:
+    """(recall, precision) of detected cones against the expert's, sign by sign, within each MATCH_EDGES."""
+    scores = []
+    for edges in MATCH_EDGES:
+        radius = edges * cones.edge
+        hit_expert = hit_found = 0
+        for sign in SIGNS:
+            a, b = found[found_index4 == sign], cones.positions[cones.index4 == sign]
+            if len(a) and len(b):
+                hit_expert += int((cKDTree(a).query(b)[0] < radius).sum())
+                hit_found += int((cKDTree(b).query(a)[0] < radius).sum())
+        scores.append((hit_expert / max(len(cones.index4), 1), hit_found / max(len(found_index4), 1)))
+    return scores
+
+
+@torch.no_grad()
+def val_outputs(model, head: ConeHead, files: list[Path]) -> list[tuple[np.ndarray, tuple, ExpertCones]]:
+    """Per validation mesh: the head's outputs, the faces' (p, x, y) and the expert's cones."""
+    rows = []
+    for path in files:
+        with np.load(path, allow_pickle=False) as z:
+            V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
+            QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
+        mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
+        _, features = model.with_features(mi)
+        as_np = lambda t: t.numpy().astype(np.float64)
+        rows.append((head(features).double().numpy(), (as_np(mi.p), as_np(mi.x), as_np(mi.y)),
+                     expert_cones(QV, QF, mi.center, mi.scale)))
+    return rows
+
+
+def detection_metrics(rows, detection: Detection) -> dict:
+    """Mean recall / precision within 2 and 4 expert edges, their F1 within 2, and cones per mesh."""
+    scores, counts = [], []
+    for out, (p, x, y), cones in rows:
+        found = detect_cones(out, p, x, y, detection)
+        scores.append(match_scores(found.positions, found.index4, cones))
+        counts.append(len(found))
+    s = np.asarray(scores).mean(axis=0)  # (radii, 2)
+    f1 = 2 * s[0, 0] * s[0, 1] / max(s[0, 0] + s[0, 1], 1e-12)
+    return {"recall_2": float(s[0, 0]), "precision_2": float(s[0, 1]), "recall_4": float(s[1, 0]),
+            "precision_4": float(s[1, 1]), "f1_2": float(f1), "cones": float(np.mean(counts))}
+
+
+def training_rows(model, files: list[Path], rng: np.random.Generator, cache: str | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(features, targets) of all training samples' kept faces; from ``cache`` when it holds the same files."""
+    names = np.array([str(f) for f in files])
+    if cache and Path(cache).is_file():
+        with np.load(cache, allow_pickle=False) as z:
+            if np.array_equal(z["files"], names):
+                return torch.from_numpy(z["features"]), torch.from_numpy(z["targets"])
+    parts = [sample_rows(model, f, rng) for f in files]
+    X, T = np.concatenate([x for x, _ in parts]), np.concatenate([t for _, t in parts])
+    if cache:
+        Path(cache).parent.mkdir(parents=True, exist_ok=True)
+        np.savez(cache, features=X, targets=T, files=names)
+    return torch.from_numpy(X), torch.from_numpy(T)
+
+
+def train_cones(options: ConeTrainOptions) -> dict:
+    """Build the rows, train the head, choose the detection on val, write the checkpoint; returns its metrics."""
+    torch.set_num_threads(options.threads)
+    torch.manual_seed(options.seed)
+    rng = np.random.default_rng(options.seed)
+    model, meta = load_checkpoint(options.checkpoint)
+    t0 = time.perf_counter()
+    files = [f for folder in options.data for f in sample_files(folder)]
+    X, T = training_rows(model, files, rng, options.rows_cache)
+    print(json.dumps({"samples": len(files), "rows": len(X), "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
+    head = ConeHead(X.shape[1], options.width)
+    sample = X[torch.randperm(len(X))[:200_000]].float()
+    head.feature_mean.copy_(sample.mean(0))
+    head.feature_std.copy_(sample.std(0) + 1e-3)
+    opt = torch.optim.Adam(head.parameters(), options.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, options.steps)
+    for step in range(options.steps):
+        idx = torch.randint(0, len(X), (options.batch,))
+        loss = cone_loss(head(X[idx]), T[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if step % 500 == 0 or step == options.steps - 1:
+            print(json.dumps({"step": step, "loss": round(loss.item(), 4), "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
+    head.eval()
+    rows = val_outputs(model, head, sample_files(options.val_data))
+    tried = [(d, detection_metrics(rows, d)) for d in DETECTIONS]
+    detection, metrics = max(tried, key=lambda dm: dm[1]["f1_2"])
+    ckpt = {
+        "format": CONE_HEAD_FORMAT, "state_dict": head.state_dict(), "in_features": int(X.shape[1]), "width": options.width,
+        "detection": detection.to_json(), "reach": options.reach, "hold": options.hold,
+        "backbone": backbone_fingerprint(model), "backbone_path": str(meta["path"]),
+        "val_metrics": metrics, "detections_tried": [{**d.to_json(), **m} for d, m in tried],
+        "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(options).items()},
+        "samples": len(files), "rows": int(len(X)),
+    }
+    Path(options.out).parent.mkdir(parents=True, exist_ok=True)
+    torch.save(ckpt, options.out)
+    print(json.dumps({"detection": detection.to_json(), "val": metrics, "out": options.out}), flush=True)
+    return metrics
+
