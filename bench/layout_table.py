@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 RESOLUTIONS = ("8k", "40k")
-METHODS = ("learned", "learned-own-cones", "curvature", "gt-field")
+METHODS = ("learned", "learned-own-cones", "learned-expert-cones", "curvature", "gt-field")
 T40_FACES = 40000
 
 
@@ -67,9 +67,31 @@ def _field(mesh, method: str, expert):
 
     if method == "gt-field":
         return gt_field(mesh.vertices, mesh.faces, *expert)
+    if method == "learned-expert-cones":
+        return _with_expert_cones(mesh, expert)
     own = method == "learned-own-cones"  # the network's field without the cone head's cones
     request = FieldRequest(method="learned" if own else method, up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0], cones=not own)
     return compute_field(mesh, request)  # upright bodies
+
+
+def _with_expert_cones(mesh, expert):
+    """The learned field with its cones moved to the expert's irregular vertices (each at the nearest mesh
+    vertex), as the cone head's are moved: what a perfect cone head would give."""
+    from scipy.spatial import cKDTree
+
+    from core.fields.cones import relocate_cones
+    from core.learned.cone_head import load_cone_head
+    from core.learned.infer import learned_field
+    from core.mesh.quadmesh import irregular_vertices
+
+    ff = learned_field(mesh, up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0], cones=False)
+    irregular = irregular_vertices(expert[1], len(expert[0]))
+    ids = np.concatenate([irregular.get(3, []), irregular.get(5, [])]).astype(np.int64)
+    index4 = np.r_[np.ones(len(irregular.get(3, [])), np.int64), -np.ones(len(irregular.get(5, [])), np.int64)]
+    targets = np.asarray(cKDTree(mesh.vertices).query(expert[0][ids])[1], np.int64)
+    head = load_cone_head()
+    moved, _ = relocate_cones(mesh, ff, targets, index4, head.reach * float(np.sqrt(mesh.frames.area.sum())), head.hold)
+    return moved
 
 
 def _score(mesh, ff, expert, target_faces: int | None) -> dict:
@@ -212,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--eval-json", default=None, help="metrics.json of quadfield evaluate: its 8k learned/curvature layouts")
     ap.add_argument("--table-only", action="store_true", help="only print the table of the rows file")
-    ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=[m for m in METHODS if m != "learned-expert-cones"])
     ap.add_argument("--resolutions", nargs="+", choices=RESOLUTIONS, default=list(RESOLUTIONS))
     args = ap.parse_args(argv)
     print("command: " + " ".join(shlex.quote(a) for a in [sys.executable.replace(os.getcwd() + "/", ""), *sys.argv]))

@@ -90,13 +90,17 @@ def test_features_pass_gives_the_same_frames():
 
 
 def test_learned_field_says_whether_it_placed_cones():
-    mesh = TriMesh(*cube(12, quads=False))
-    off = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1], cones=False)
+    fine = TriMesh(*cube(32, quads=False))  # 12 288 faces: finer than the network's 8000
+    off = learned_field(fine, up=[0, 1, 0], forward=[0, 0, 1], cones=False)
     assert off.provenance["cones"] == {"placed": False, "reason": "not asked for"}
-    on = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1])
+    on = learned_field(fine, up=[0, 1, 0], forward=[0, 0, 1])
     cones = on.provenance["cones"]
     assert cones["placed"] is True and cones["moved"] >= 0
-    assert load_cone_head().backbone  # the shipped head reads the shipped network
+    assert set(cones_of(fine, on)) != set(cones_of(fine, off)) or cones["moved"] == 0
+    coarse = TriMesh(*cube(12, quads=False))  # at the network's resolution: its vertices cannot hold the cones
+    kept = learned_field(coarse, up=[0, 1, 0], forward=[0, 0, 1])
+    assert kept.provenance["cones"]["placed"] is False and "not finer" in kept.provenance["cones"]["reason"]
+    np.testing.assert_array_equal(kept.local_u, learned_field(coarse, up=[0, 1, 0], forward=[0, 0, 1], cones=False).local_u)
 
 
 def write_cube_sample(path, n_tri: int, n_quad: int, size: float, seed: int):
@@ -123,6 +127,6 @@ def test_train_cones_writes_a_head_the_field_uses(tmp_path):
         assert 0.0 <= metrics[key] <= 1.0
     head = load_cone_head(out)
     assert head.detection in DETECTIONS
-    mesh = TriMesh(*cube(12, quads=False))
+    mesh = TriMesh(*cube(32, quads=False))
     ff = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1], cone_checkpoint=out)
     assert ff.provenance["cones"]["placed"] is True

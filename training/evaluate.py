@@ -114,7 +114,7 @@ def _variants(path: Path, k: int, tilt_deg: float, yaw_deg: float, random_rotati
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
              yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True, random_rotations: int = 0,
-             estimate_axes: bool = False) -> dict:
+             estimate_axes: bool = False, cones: bool = True) -> dict:
     """Table-1 metrics of the learned field in the bodies' declared axes (y-up, facing +z).
 
     With ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from upright / from facing
@@ -123,7 +123,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     axes are not declared, so the orientation estimator finds them; the up-axis errors are
     reported beside the field's. ``estimate_axes`` leaves the axes of the unturned meshes
     undeclared too (what a user who names no axes gets), layout scores included. ``smoothing=False`` scores the network's raw per-face predictions
-    (the learned field without its smoothing passes). With ``layout``, samples that store Q also
+    (the learned field without its smoothing passes), ``cones=False`` without the cone head's cones. With ``layout``, samples that store Q also
     get layout scores per method (per sample, and their means); not with random rotations."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
@@ -145,7 +145,8 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
             row = {"sample": path.name, "faces": mesh.num_faces}
             for method in methods:
                 t = time.perf_counter()
-                ff = learned_field(mesh, checkpoint, smoothing_passes=passes, **axes) if method == "learned" else curvature_field(mesh)
+                ff = (learned_field(mesh, checkpoint, smoothing_passes=passes, cones=cones, **axes) if method == "learned"
+                      else curvature_field(mesh))
                 seconds[method] += time.perf_counter() - t
                 if method == "learned" and R is not None:
                     up = np.asarray(ff.provenance["axes"]["up"])

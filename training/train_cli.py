@@ -55,6 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="turn every mesh this far about y first (its heading, away from facing +z)")
     p.add_argument("--random-rotation", type=int, default=0, metavar="N",
                    help="turn every mesh by N uniformly random rotations and leave its axes undeclared (the orientation estimator finds them)")
+    p.add_argument("--no-cones", action="store_true", help="the learned field with the network's own cones (no cone head)")
     p.add_argument("--estimate-axes", action="store_true",
                    help="leave the upright meshes' axes undeclared too (the estimator finds them), layout scores included")
     p.set_defaults(func=_cmd_evaluate)
@@ -134,6 +135,6 @@ def _cmd_evaluate(args) -> int:
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
                       baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw,
                       smoothing=not args.raw_network, random_rotations=args.random_rotation,
-                      estimate_axes=args.estimate_axes)
+                      estimate_axes=args.estimate_axes, cones=not args.no_cones)
     print(result["markdown"])
     return 0

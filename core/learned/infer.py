@@ -7,8 +7,9 @@ network predicts each face on its own), and each input face takes the direction 
 resampled face closest to its barycenter (one facing the same way), turned into its own
 tangent plane, with the size interpolated there (core.learned.transfer); on an input finer
 than the network's mesh the same smoothing then evens out the patches that one frame covers.
-Last, where a cone head is shipped (models/cones.pt, core.learned.cone_head), the field's cones
-are moved to the vertices nearest the cones it predicts (core.fields.cones).
+Last, on an input finer than the network's mesh and where a cone head is shipped (models/cones.pt,
+core.learned.cone_head), the field's cones are moved to the vertices nearest the cones it
+predicts (core.fields.cones).
 """
 from __future__ import annotations
 
@@ -124,21 +125,25 @@ def learned_field(
     raw per-face predictions.
 
     ``cones``: move the field's cones to the cone head's (``cone_checkpoint``, default models/cones.pt,
-    used when that file exists and was trained on this frame network); ``provenance["cones"]`` says
-    what was done.
+    used when that file exists and was trained on this frame network) on a mesh finer than the
+    network's resolution (a coarser one's vertices lie too far apart to hold a cone where it is
+    predicted); ``provenance["cones"]`` says what was done.
     """
     model, _ = load_checkpoint(checkpoint)
     axes = axes if axes is not None else resolve_axes(mesh, up, forward)
-    cone_model, note = _cone_model(model, cones, cone_checkpoint)
+    cone_model, note = _cone_model(model, mesh, cones, cone_checkpoint)
     field, placed = _learned_field(model, mesh, axes.rotation, smoothing_passes, device, cone_model)
     field.provenance = {"method": "learned", "axes": axes.to_json(), "cones": placed or note}
     return field
 
 
-def _cone_model(model: FrameFieldNet, cones: bool, path: str | Path | None) -> tuple[ConeModel | None, dict]:
+def _cone_model(model: FrameFieldNet, mesh: TriMesh, cones: bool, path: str | Path | None) -> tuple[ConeModel | None, dict]:
     """The cone head to use (None: none), and the provenance note of why not."""
     if not cones:
         return None, {"placed": False, "reason": "not asked for"}
+    if mesh.num_faces <= model.config.target_faces * RESOLUTION_TOLERANCE:
+        return None, {"placed": False, "reason": f"the mesh is not finer than the network's {model.config.target_faces} faces, "
+                      "too coarse to hold the cones where they are predicted"}
     if path is None and not DEFAULT_CONE_HEAD.is_file():
         return None, {"placed": False, "reason": "no cone head is installed"}
     cone_model = load_cone_head(path)
