@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -166,9 +166,13 @@ def run(
     timings["symmetry"] = time.perf_counter() - t
     t = stage("field")
     averaged = symmetry.plane is not None and given_field is None
-    ff = given_field if given_field is not None else compute_field(mesh, field_request, singularities=not averaged)
+    # a field to be mirror-averaged keeps the network's own cones: the cone head's are not placed in mirror pairs
+    request = replace(field_request, cones=False) if averaged else field_request
+    ff = given_field if given_field is not None else compute_field(mesh, request, singularities=not averaged)
     if averaged:
         ff = mirrored_field(mesh, ff, symmetry.plane)
+        if "cones" in ff.provenance:
+            ff.provenance["cones"] = {"placed": False, "reason": "the field is mirror-averaged for a symmetric quad mesh"}
     timings["field"] = time.perf_counter() - t
 
     t = stage("quadrangulate")

@@ -130,3 +130,14 @@ def test_train_cones_writes_a_head_the_field_uses(tmp_path):
     mesh = TriMesh(*cube(32, quads=False))
     ff = learned_field(mesh, up=[0, 1, 0], forward=[0, 0, 1], cone_checkpoint=out)
     assert ff.provenance["cones"]["placed"] is True
+
+
+def test_a_mirror_averaged_field_keeps_the_networks_cones():
+    from meshes import mirror_blob
+
+    from core.pipeline import FieldRequest, QuadRequest, run
+
+    mesh = TriMesh(*mirror_blob())
+    out = run(mesh, FieldRequest("learned", up=[0, 1, 0], forward=[0, 0, 1]), QuadRequest(symmetry="auto", quality=False))
+    assert out.report["symmetry"]["enforced"]
+    assert out.field.provenance["cones"] == {"placed": False, "reason": "the field is mirror-averaged for a symmetric quad mesh"}
