@@ -161,7 +161,7 @@ class ConePlacement(BaseModel):
     placed: bool = Field(description="whether the cone head ran")
     predicted: int | None = Field(None, description="cones the cone head predicted")
     moved: int | None = Field(None, description="units of index 1/4 moved along the mesh to reach them")
-    left: int | None = Field(None, description="units of the network's own cones left where they were (no prediction within reach)")
+    left: int | None = Field(None, description="units of index 1/4 that found no partner within reach and stayed as they were")
     reason: str | None = Field(None, description="why the cone head did not run, when it did not")
 
 

@@ -46,7 +46,10 @@ SOLVE_STEPS = 2000
 
 @dataclass
 class ConeMove:
-    """What :func:`relocate_cones` did: unit charges moved (index ¼ each) and the cones after."""
+    """What :func:`relocate_cones` did and the cones after.
+
+    ``moved``: units of index ¼ sent along a path; ``left``: units on the sending side with no partner within
+    reach (a positive cone of the field or a prescribed negative one, left as it was)."""
 
     moved: int
     left: int
