@@ -69,7 +69,7 @@ def _cmd_quad(args) -> int:
 
 
 def print_provenance(provenance: dict) -> None:
-    """The method used, the axes of a learned field, and a warning where auto fell back to curvature."""
+    """The method used, the axes and cones of a learned field, and a warning where auto fell back to curvature."""
     import sys
 
     if provenance.get("fallback"):
@@ -81,6 +81,11 @@ def print_provenance(provenance: dict) -> None:
               f"(body likeness {axes['body_likeness']:.2f})")
     elif provenance.get("method"):
         print(f"field {provenance['method']}")
+    cones = provenance.get("cones")
+    if cones and cones.get("placed"):
+        print(f"cones from the cone head: {cones['predicted']} predicted, {cones['moved']} units of index 1/4 moved")
+    elif cones:
+        print(f"the network's own cones: {cones['reason']}")
 
 
 def print_symmetry(symmetry: dict) -> None:
