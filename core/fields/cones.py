@@ -46,15 +46,13 @@ SOLVE_STEPS = 2000
 
 @dataclass
 class ConeMove:
-    """What :func:`relocate_cones` did and the cones after.
+    """What :func:`relocate_cones` did (the new field's cones: :func:`core.fields.singularities.field_singularities`).
 
     ``moved``: units of index ¼ sent along a path; ``left``: units on the sending side with no partner within
     reach (a positive cone of the field or a prescribed negative one, left as it was)."""
 
     moved: int
     left: int
-    singular: np.ndarray  # vertex ids of the new field's cones
-    index4: np.ndarray  # their index × 4
 
 
 def relocate_cones(mesh: TriMesh, ff: FrameField, targets: np.ndarray, target_index4: np.ndarray, reach: float,
@@ -70,24 +68,21 @@ def relocate_cones(mesh: TriMesh, ff: FrameField, targets: np.ndarray, target_in
     m = matching.compute_matchings(V, frames, topo, A)
     boundary = mesh.boundary_vertices
     index4, _ = matching.vertex_indices(V, F, topo, A, m, boundary)
-    ends = topo.edges[m.edge]
-    edge_of = {(int(a), int(b)): k for k, (a, b) in enumerate(ends.tolist())}  # sorted ends -> interior edge
+    ends = topo.edges[m.edge]  # sorted pairs in np.unique order, so their keys are sorted
     graph = _interior_graph(V, ends, boundary, len(V))
 
     target_index4 = np.asarray(target_index4, np.int64)
     keep = ~boundary[targets] & (target_index4 != 0)
     sources, sinks = _charges(index4, np.asarray(targets, np.int64)[keep], target_index4[keep])
     pairs = _assign(graph, sources, sinks, reach)
+    if not pairs:
+        return ff, ConeMove(moved=0, left=len(sources))
+    steps = np.concatenate([np.stack([path[:-1], path[1:]], 1) for path in (np.asarray(_path(pred, a, b)) for a, b, pred in pairs)])
+    lo, hi = steps.min(axis=1), steps.max(axis=1)
+    k = np.searchsorted(ends[:, 0] * len(V) + ends[:, 1], lo * len(V) + hi)  # the interior edge of each step
     turns = np.zeros(len(m.edge), np.int64)  # quarter turns added to r_e
-    lo = topo.edges[m.edge, 0]
-    for a, b, pred in pairs:
-        path = _path(pred, a, b)
-        for x, y in zip(path[:-1], path[1:]):
-            k = edge_of[(x, y) if x < y else (y, x)]
-            turns[k] += 1 if lo[k] == x else -1  # index ¼ leaves x, arrives at y
+    np.add.at(turns, k, np.where(steps[:, 0] == lo, 1, -1))  # index ¼ leaves the step's first vertex
 
-    if not turns.any():
-        return ff, ConeMove(moved=0, left=len(sources), singular=np.nonzero(index4)[0], index4=index4[index4 != 0])
     intended = index4.copy()
     for a, b, _ in pairs:
         intended[a] -= 1
@@ -98,11 +93,7 @@ def relocate_cones(mesh: TriMesh, ff: FrameField, targets: np.ndarray, target_in
     c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
     rot = lambda w: np.concatenate([c * w[:, :1] - s * w[:, 1:], s * w[:, :1] + c * w[:, 1:]], axis=1)
     out = FrameField(ff.frames, rot(ff.local_u), rot(ff.local_v), [], dict(ff.provenance))
-    A2, _ = frame_matrices(out.local_u, out.local_v)
-    m2 = matching.compute_matchings(V, frames, topo, A2)
-    new4, _ = matching.vertex_indices(V, F, topo, A2, m2, boundary)
-    singular = np.nonzero(new4)[0]
-    return out, ConeMove(moved=len(pairs), left=len(sources) - len(pairs), singular=singular, index4=new4[singular])
+    return out, ConeMove(moved=len(pairs), left=len(sources) - len(pairs))
 
 
 def _interior_graph(V: np.ndarray, edges: np.ndarray, boundary: np.ndarray, n: int) -> sp.csr_matrix:
@@ -121,10 +112,9 @@ def _charges(index4: np.ndarray, targets: np.ndarray, target_index4: np.ndarray)
     a sink, a prescribed negative one a source. Where a prescribed cone already sits on a cone of
     the field, the two cancel.
     """
-    have = index4.copy()
     want = np.zeros_like(index4)
     np.add.at(want, targets, target_index4)
-    diff = have - want  # > 0: index to send away, < 0: index to receive
+    diff = index4 - want  # > 0: index to send away, < 0: index to receive
     src = np.repeat(np.nonzero(diff > 0)[0], diff[diff > 0])
     dst = np.repeat(np.nonzero(diff < 0)[0], -diff[diff < 0])
     return src, dst
