@@ -77,20 +77,13 @@ def _field(mesh, method: str, expert):
 def _with_expert_cones(mesh, expert):
     """The learned field with its cones moved to the expert's irregular vertices (each at the nearest mesh
     vertex), as the cone head's are moved: what a perfect cone head would give."""
-    from scipy.spatial import cKDTree
-
-    from core.fields.cones import relocate_cones
-    from core.learned.cone_head import load_cone_head
-    from core.learned.infer import learned_field
-    from core.mesh.quadmesh import irregular_vertices
+    from core.learned.cone_head import Cones, load_cone_head
+    from core.learned.infer import learned_field, place_cones
+    from training.cone_head import expert_cones
 
     ff = learned_field(mesh, up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0], cones=False)
-    irregular = irregular_vertices(expert[1], len(expert[0]))
-    ids = np.concatenate([irregular.get(3, []), irregular.get(5, [])]).astype(np.int64)
-    index4 = np.r_[np.ones(len(irregular.get(3, [])), np.int64), -np.ones(len(irregular.get(5, [])), np.int64)]
-    targets = np.asarray(cKDTree(mesh.vertices).query(expert[0][ids])[1], np.int64)
-    head = load_cone_head()
-    moved, _ = relocate_cones(mesh, ff, targets, index4, head.reach * float(np.sqrt(mesh.frames.area.sum())), head.hold)
+    cones = expert_cones(*expert, center=np.zeros(3), scale=1.0)  # in mesh units
+    moved, _ = place_cones(mesh, ff, Cones(cones.positions, cones.index4), load_cone_head())
     return moved
 
 

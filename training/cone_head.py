@@ -112,21 +112,25 @@ def cone_targets(p: np.ndarray, x: np.ndarray, y: np.ndarray, cones: ExpertCones
 
 
 @torch.no_grad()
-def sample_rows(model, path: Path, rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
-    """(features (k, c) float16, targets (k, 6)) of one sample's faces: all of them when ``rng`` is None,
-    else those within KEEP_NEAR of a cone and a FAR_SHARE of the rest."""
+def sample_pass(model, path: Path) -> tuple[torch.Tensor, tuple[np.ndarray, np.ndarray, np.ndarray], ExpertCones]:
+    """One sample through the frame network: per-face features (m, c), the faces' (p, x, y) and the
+    expert's cones, all in the network's normalisation."""
     with np.load(path, allow_pickle=False) as z:
         V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
         QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
     mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
     _, features = model.with_features(mi)
     as_np = lambda t: t.numpy().astype(np.float64)
-    targets = cone_targets(as_np(mi.p), as_np(mi.x), as_np(mi.y), expert_cones(QV, QF, mi.center, mi.scale))
-    if rng is None:
-        keep = np.arange(len(F))
-    else:
-        near = (targets[:, 0::3] < KEEP_NEAR).any(axis=1)
-        keep = np.nonzero(near | (rng.random(len(F)) < FAR_SHARE))[0]
+    return features, (as_np(mi.p), as_np(mi.x), as_np(mi.y)), expert_cones(QV, QF, mi.center, mi.scale)
+
+
+def sample_rows(model, path: Path, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(features (k, c) float16, targets (k, 6)) of one sample's faces within KEEP_NEAR of a cone and of
+    a FAR_SHARE of the rest."""
+    features, (p, x, y), cones = sample_pass(model, path)
+    targets = cone_targets(p, x, y, cones)
+    near = (targets[:, 0::3] < KEEP_NEAR).any(axis=1)
+    keep = np.nonzero(near | (rng.random(len(p)) < FAR_SHARE))[0]
     return features.numpy()[keep].astype(np.float16), targets[keep]
 
 
@@ -162,14 +166,8 @@ def val_outputs(model, head: ConeHead, files: list[Path]) -> list[tuple[np.ndarr
     """Per validation mesh: the head's outputs, the faces' (p, x, y) and the expert's cones."""
     rows = []
     for path in files:
-        with np.load(path, allow_pickle=False) as z:
-            V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
-            QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
-        mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
-        _, features = model.with_features(mi)
-        as_np = lambda t: t.numpy().astype(np.float64)
-        rows.append((head(features).double().numpy(), (as_np(mi.p), as_np(mi.x), as_np(mi.y)),
-                     expert_cones(QV, QF, mi.center, mi.scale)))
+        features, faces, cones = sample_pass(model, path)
+        rows.append((head(features).double().numpy(), faces, cones))
     return rows
 
 

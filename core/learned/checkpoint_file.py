@@ -1,4 +1,4 @@
-"""Where a checkpoint file is, and the key its cached load is kept under."""
+"""Where a checkpoint file is, the key its cached load is kept under, and its contents read and checked."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,3 +14,17 @@ def checkpoint_key(path: str | Path | None, default: Path, what: str) -> tuple[s
         raise MeshError("checkpoint_not_found", f"{what} checkpoint '{path}' does not exist.")
     stat = path.stat()
     return str(path.resolve()), stat.st_mtime_ns, stat.st_size
+
+
+def read_checkpoint(path: str, checkpoint_format: str) -> dict:
+    """The dict a checkpoint file holds; ``invalid_checkpoint`` when it cannot be loaded or is not of
+    ``checkpoint_format``."""
+    import torch
+
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle/zip errors of a corrupt or foreign file
+        raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable checkpoint: {str(exc).splitlines()[0][:200]}") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != checkpoint_format:
+        raise MeshError("invalid_checkpoint", f"'{path}' is not a {checkpoint_format} checkpoint.")
+    return ckpt

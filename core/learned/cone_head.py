@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 from torch import nn
 
 from core.errors import MeshError
-from core.learned.checkpoint_file import checkpoint_key
+from core.learned.checkpoint_file import checkpoint_key, read_checkpoint
 
 CONE_HEAD_FORMAT = "quadfield.cone_head/1"
 #: a face is "near" a cone of a sign when one lies within this distance of its barycenter
@@ -145,12 +145,7 @@ def load_cone_head(path: str | Path | None = None) -> ConeModel:
 
 @lru_cache(maxsize=4)
 def _load(path: str, _mtime: int, _size: int) -> ConeModel:
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # pickle/zip errors of a corrupt or foreign file
-        raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable checkpoint: {str(exc).splitlines()[0][:200]}") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CONE_HEAD_FORMAT:
-        raise MeshError("invalid_checkpoint", f"'{path}' is not a {CONE_HEAD_FORMAT} checkpoint.")
+    ckpt = read_checkpoint(path, CONE_HEAD_FORMAT)
     try:
         head = ConeHead(int(ckpt["in_features"]), int(ckpt["width"]))
         head.load_state_dict(ckpt["state_dict"])

@@ -22,7 +22,7 @@ import torch
 from core.fields.cones import relocate_cones
 from core.fields.frame_field import FrameField
 from core.fields.smoothing import smooth_frames
-from core.learned.checkpoint_file import checkpoint_key
+from core.learned.checkpoint_file import checkpoint_key, read_checkpoint
 from core.learned.cone_head import DEFAULT_CONE_HEAD, ConeModel, Cones, backbone_fingerprint, detect_cones, load_cone_head
 from core.learned.config import NetworkConfig
 from core.learned.device import inference_device
@@ -48,12 +48,7 @@ def load_checkpoint(path: str | Path | None = None) -> tuple[FrameFieldNet, dict
 
 @lru_cache(maxsize=4)
 def _load(path: str, _mtime: int, _size: int) -> tuple[FrameFieldNet, dict]:
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # pickle/zip errors of a corrupt or foreign file
-        raise MeshError("invalid_checkpoint", f"'{path}' is not a loadable checkpoint: {str(exc).splitlines()[0][:200]}") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise MeshError("invalid_checkpoint", f"'{path}' is not a {CHECKPOINT_FORMAT} checkpoint.")
+    ckpt = read_checkpoint(path, CHECKPOINT_FORMAT)
     try:
         config = NetworkConfig.from_dict(ckpt["config"])
         model = FrameFieldNet(config)
@@ -84,29 +79,35 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
     return V, F
 
 
-@torch.no_grad()
 def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, device: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World-space (u, v) per face of a mesh at the network's resolution, in mesh units, computed on
     :func:`core.learned.device.inference_device` of ``device`` (None: QUADFIELD_DEVICE, else auto)."""
-    device = inference_device(device)
-    mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
-    out = model.to(device)(mi.to(device)).double().cpu().numpy() * mi.scale
-    fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
-    return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:])
+    u, v, _ = _predict(model, None, vertices, faces, device)
+    return u, v
 
 
-@torch.no_grad()
 def predict_with_cones(model: FrameFieldNet, cone_model: ConeModel, vertices: np.ndarray, faces: np.ndarray,
                        device: str | None = None) -> tuple[np.ndarray, np.ndarray, Cones]:
     """:func:`predict`'s (u, v), and the cone head's cones (positions in mesh units), from one pass."""
+    return _predict(model, cone_model, vertices, faces, device)
+
+
+@torch.no_grad()
+def _predict(model: FrameFieldNet, cone_model: ConeModel | None, vertices: np.ndarray, faces: np.ndarray,
+             device: str | None) -> tuple[np.ndarray, np.ndarray, Cones | None]:
     device = inference_device(device)
     mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
-    frames_out, features = model.to(device).with_features(mi.to(device))
+    net, on_device = model.to(device), mi.to(device)
+    cones = None
+    if cone_model is None:
+        frames_out = net(on_device)
+    else:
+        frames_out, features = net.with_features(on_device)
+        head_out = cone_model.head.to(device)(features).double().cpu().numpy()
+        as_np = lambda t: t.numpy().astype(np.float64)
+        cones = detect_cones(head_out, as_np(mi.p), as_np(mi.x), as_np(mi.y), cone_model.detection)
+        cones.positions = cones.positions * mi.scale + mi.center
     out = frames_out.double().cpu().numpy() * mi.scale
-    head_out = cone_model.head.to(device)(features).double().cpu().numpy()
-    as_np = lambda t: t.numpy().astype(np.float64)
-    cones = detect_cones(head_out, as_np(mi.p), as_np(mi.x), as_np(mi.y), cone_model.detection)
-    cones.positions = cones.positions * mi.scale + mi.center
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:]), cones
 
