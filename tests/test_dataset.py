@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from meshes import MAKEHUMAN
 
-from core.mesh import face_frames
+from core.mesh import MeshError, face_frames
 from core.mesh.quadmesh import triangulate_quads
 from core.mesh.subdivide import catmull_clark
 from training.dataset import (
@@ -174,7 +174,7 @@ def test_no_subject_repeats_a_pose(model):
 
 def test_wide_poses_run_only_shoulder_hip_spine_and_neck_units_backwards(model):
     weights = lambda specs: [(k.split("@")[0], w) for s in specs for k, w in sample_pose(model, s)[1].get("blend", {}).items()]
-    standard, wide = weights(plan(60, 0, 0, seed=0)), weights(plan(60, 0, 0, seed=0, wide_poses=True))
+    standard, wide = weights(plan(60, 0, 0, seed=0)), weights(plan(60, 0, 0, seed=0, poses="wide"))
     assert min(w for _, w in standard) > 0
     reversed_units = {u for u, w in wide if w < 0}
     assert reversed_units and all(u.startswith(REVERSIBLE_UNITS) for u in reversed_units)
@@ -195,3 +195,25 @@ def test_a_larger_plan_extends_a_smaller_one(model):
     for s in small:
         assert sample_shape(model, s) == sample_shape(model, by_path[s.relpath])
         assert sample_pose(model, s) == sample_pose(model, by_path[s.relpath])
+
+
+def test_random_poses_turn_every_limb_within_its_limit(model):
+    """A ``random`` plan gives every sample its own random limb pose, drawn again the same way."""
+    from scipy.spatial.transform import Rotation
+
+    from training.random_pose import LIMB_TURNS_DEG
+
+    specs = plan(12, 4, 0, seed=3, poses="random")
+    drawn = [sample_pose(model, s) for s in specs]
+    assert all(label == "bones:random" and pose["source"] == "bones" for label, pose in drawn)
+    assert len({json.dumps(pose, sort_keys=True) for _, pose in drawn}) == len(specs)
+    assert drawn == [sample_pose(model, s) for s in specs]
+    for _, pose in drawn:
+        for bone, limit in LIMB_TURNS_DEG.items():
+            assert np.degrees(Rotation.from_rotvec(pose["turns"][bone]).magnitude()) <= limit + 1e-9
+
+
+def test_an_unknown_pose_range_is_refused(tmp_path):
+    with pytest.raises(MeshError) as err:
+        build_dataset(MAKEHUMAN, tmp_path / "d", 1, 0, 0, 8000, poses="crazy")
+    assert err.value.code == "invalid_parameter"

@@ -27,6 +27,7 @@ from core.mesh.quadmesh import quad_edges, triangulate_quads
 from core.mesh.remesh import decimate, edge_length_for_faces
 from core.mesh.subdivide import catmull_clark
 from training.makehuman import ETHNICS, MakeHuman, load_model
+from training.random_pose import random_limb_pose
 
 VERSION = 2  # 2: a BVH frame is used at most once per subject
 SPLITS = ("train", "val", "test")
@@ -47,6 +48,9 @@ UNIT_AMPLITUDE = (0.3, 0.8)  # each unit's rotation is scaled by a weight in thi
 MAX_UNIT_ANGLE_DEG = 45.0  # ... and further so that no bone of the unit turns by more than this
 #: ``--wide-poses``: body units may also run backwards (negative weight) and turn bones up to this
 WIDE_MAX_UNIT_ANGLE_DEG = 90.0
+#: a dataset's pose range: the standard blends and BVH frames, the wider blends, or random limb
+#: poses (``--random-poses``, :func:`training.random_pose.random_limb_pose`) for every sample
+POSE_KINDS = ("standard", "wide", "random")
 #: ... for these units only (shoulders, hips, spine, neck): reversed elbows or knees would hyperextend
 REVERSIBLE_UNITS = ("UpperArm", "UpperLeg", "Torso", "Head")
 DETAILS_PER_SUBJECT = 6
@@ -72,7 +76,7 @@ class SampleSpec:
     subject: str
     pose_index: int
     seed: int
-    wide_poses: bool = False
+    poses: str = "standard"  # one of POSE_KINDS
 
     @property
     def relpath(self) -> str:
@@ -82,13 +86,13 @@ class SampleSpec:
         return np.random.default_rng([self.seed, SPLITS.index(self.split), int(self.subject.rsplit("s", 1)[1]), *salt])
 
 
-def plan(n_train: int, n_val: int, n_test: int, seed: int, wide_poses: bool = False) -> list[SampleSpec]:
+def plan(n_train: int, n_val: int, n_test: int, seed: int, poses: str = "standard") -> list[SampleSpec]:
     """Every sample of the dataset, in a fixed order: subjects get POSES_PER_SUBJECT poses."""
     specs = []
     for split, n in zip(SPLITS, (n_train, n_val, n_test)):
         per = POSES_PER_SUBJECT[split]
         for k in range(n):
-            specs.append(SampleSpec(split, f"{split}-s{k // per:04d}", k % per, seed, wide_poses))
+            specs.append(SampleSpec(split, f"{split}-s{k // per:04d}", k % per, seed, poses))
     return specs
 
 
@@ -144,7 +148,7 @@ def _earlier_bvh_frames(model: MakeHuman, spec: SampleSpec) -> set[tuple[str, in
     """The BVH frames that the subject's earlier poses already use."""
     used: set[tuple[str, int]] = set()
     for k in range(spec.pose_index):
-        earlier = SampleSpec(spec.split, spec.subject, k, spec.seed, spec.wide_poses)
+        earlier = SampleSpec(spec.split, spec.subject, k, spec.seed, spec.poses)
         draw = _bvh_draw(model, earlier, earlier.rng(k, 1))
         if draw is not None:
             used.add(draw)
@@ -156,9 +160,12 @@ def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
 
     A BVH frame is used at most once per subject: a draw that repeats an earlier pose's
     frame (single-frame files like dance1.bvh, or a walk frame drawn twice) becomes a
-    pose-unit blend, so no two samples of a subject are identical.
+    pose-unit blend, so no two samples of a subject are identical. A ``random`` dataset gives
+    every sample a random limb pose instead.
     """
     rng = spec.rng(spec.pose_index, 1)
+    if spec.poses == "random":
+        return "bones:random", random_limb_pose(rng)
     draw = _bvh_draw(model, spec, rng)
     if draw is not None and draw not in _earlier_bvh_frames(model, spec):
         rel, frame = draw
@@ -176,12 +183,13 @@ def sample_pose(model: MakeHuman, spec: SampleSpec) -> tuple[str, dict]:
         units[int(rng.integers(len(units)))] = str(rng.choice(held))
         label = "units:heldout"
     blend = {}
-    max_angle = WIDE_MAX_UNIT_ANGLE_DEG if spec.wide_poses else MAX_UNIT_ANGLE_DEG
+    wide = spec.poses == "wide"
+    max_angle = WIDE_MAX_UNIT_ANGLE_DEG if wide else MAX_UNIT_ANGLE_DEG
     for u in units:
         key = str(u) + ("@mirror" if rng.uniform() < 0.5 else "")
         cap = max_angle / max(model.unit_max_angle_deg(str(u)), 1e-9)
         weight = float(rng.uniform(*UNIT_AMPLITUDE)) * min(1.0, cap)
-        if spec.wide_poses and str(u).startswith(REVERSIBLE_UNITS) and rng.uniform() < 0.5:
+        if wide and str(u).startswith(REVERSIBLE_UNITS) and rng.uniform() < 0.5:
             weight = -weight  # the unit's motion reversed: arms up instead of down, and so on
         blend[key] = blend.get(key, 0.0) + weight
     return label, {"source": "units", "blend": blend}
@@ -345,7 +353,7 @@ def manifest(specs: list[SampleSpec], faces: int, seed: int, done: set[str], mod
         "version": VERSION,
         "faces": faces,
         "seed": seed,
-        "poses": poses_label(bool(specs) and specs[0].wide_poses),
+        "poses": specs[0].poses if specs else "standard",
         "units": "decimetre",
         "split_rule": SPLIT_RULE,
         "splits": splits,
@@ -373,13 +381,8 @@ def stale_samples(model: MakeHuman, out: Path, specs: list[SampleSpec]) -> set[s
     return stale
 
 
-def poses_label(wide_poses: bool) -> str:
-    """The manifest's ``poses`` value: which pose range a dataset was built with."""
-    return "wide" if wide_poses else "standard"
-
-
 def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: int, n_test: int, faces: int,
-                  workers: int = 1, seed: int = 0, progress: bool = True, wide_poses: bool = False) -> dict:
+                  workers: int = 1, seed: int = 0, progress: bool = True, poses: str = "standard") -> dict:
     """Build (or finish) a dataset; returns {"built", "skipped", "failed": [...], "seconds", "manifest"}."""
     makehuman, out = str(Path(makehuman).resolve()), Path(out)
     model = load_model(makehuman)
@@ -387,11 +390,12 @@ def build_dataset(makehuman: str | Path, out: str | Path, n_train: int, n_val: i
     mpath = out / "manifest.json"
     if mpath.is_file():
         old = json.loads(mpath.read_text())
-        poses = poses_label(wide_poses)
         if old.get("faces") != faces or old.get("seed") != seed or old.get("poses", "standard") != poses:
             raise MeshError("dataset_mismatch", f"{out} holds a dataset with faces={old.get('faces')}, seed={old.get('seed')}, "
-                            f"poses={old.get('poses', 'standard')}; use another --out or the same --faces/--seed/--wide-poses.")
-    specs = plan(n_train, n_val, n_test, seed, wide_poses)
+                            f"poses={old.get('poses', 'standard')}; use another --out or the same --faces/--seed/poses.")
+    if poses not in POSE_KINDS:
+        raise MeshError("invalid_parameter", f"Unknown pose range {poses!r}; use one of {', '.join(POSE_KINDS)}.")
+    specs = plan(n_train, n_val, n_test, seed, poses)
     position: dict[str, float] = {}  # how far into its split a sample is, 0..1
     for split in SPLITS:
         same = [s for s in specs if s.split == split]

@@ -21,8 +21,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--faces", type=_faces, required=True, help="faces of each triangle mesh T''")
     b.add_argument("--workers", type=_positive, default=1, help="worker processes (default 1)")
     b.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
-    b.add_argument("--wide-poses", action="store_true",
-                   help="pose-unit blends may also run body units backwards (arms raised) and turn bones up to 90°")
+    poses = b.add_mutually_exclusive_group()
+    poses.add_argument("--wide-poses", action="store_const", const="wide", dest="poses", default="standard",
+                       help="pose-unit blends may also run body units backwards (arms raised) and turn bones up to 90°")
+    poses.add_argument("--random-poses", action="store_const", const="random", dest="poses",
+                       help="every sample in a random limb pose: arms, legs, head and a bent spine turned about random axes")
     b.set_defaults(func=_cmd_build)
 
     s = dsub.add_parser("show", help="picture of one sample: T'' with its GT field as cross glyphs")
@@ -60,7 +63,7 @@ def _cmd_build(args) -> int:
     if not Path(args.makehuman).is_dir():
         raise CliError(f"--makehuman {args.makehuman}: no such folder")
     summary = build_dataset(args.makehuman, args.out, args.train, args.val, args.test, args.faces,
-                            workers=args.workers, seed=args.seed, wide_poses=args.wide_poses)
+                            workers=args.workers, seed=args.seed, poses=args.poses)
     minutes = summary["seconds"] / 60
     rate = summary["built"] / minutes if minutes > 0 and summary["built"] else 0.0
     print(json.dumps({**summary, "samples_per_minute": round(rate, 2)}, indent=2))

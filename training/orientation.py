@@ -20,7 +20,6 @@ a bank of training bodies for the body likeness and the validation bodies' dista
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable
@@ -48,6 +47,7 @@ from core.learned.orientation_network import OrientationConfig, PelvisLocator
 from core.mesh.quadmesh import triangulate_quads
 from core.mesh.rotation import rotation_angles_deg
 from core.mesh.sampling import normalised_surface_samples
+from training.random_pose import random_limb_pose, random_pose_digest
 
 #: samples stored per body; each training step draws the network's count from them
 DATA_POINTS = 2048
@@ -82,43 +82,6 @@ class OrientationTrainOptions:
 
 _MODEL = None
 
-#: bone -> largest turn (degrees) of a random limb pose, about a uniformly random axis: the arms
-#: anywhere up to overhead, the legs up to a split, elbows and knees nearly fully bent
-LIMB_TURNS_DEG = {
-    **{f"{bone}.{side}": limit for bone, limit in (("upperarm01", 180.0), ("lowerarm01", 150.0), ("upperleg01", 120.0),
-                                                    ("lowerleg01", 150.0)) for side in "LR"},
-    "neck01": 30.0, "head": 30.0,
-}
-#: the spine bones a random limb pose bends together, about one shared random axis (the torso leans
-#: against the pelvis, whose axes are the body's), by up to SPINE_BEND_DEG in all
-SPINE_CHAIN = ("spine04", "spine03", "spine02", "spine01")
-SPINE_BEND_DEG = 70.0
-#: each spine bone's own turn on top of the shared bend, about its own random axis
-SPINE_OWN_DEG = 10.0
-
-
-def _turn(rng: np.random.Generator, limit_deg: float) -> np.ndarray:
-    axis = rng.normal(size=3)
-    return axis / np.linalg.norm(axis) * np.radians(rng.uniform(0.0, limit_deg))
-
-
-def random_limb_pose(rng: np.random.Generator) -> dict:
-    """A ``bones`` pose (training.makehuman.MakeHuman.posed_body): every bone of
-    :data:`LIMB_TURNS_DEG` turned about a uniformly random axis by a uniform angle up to its limit,
-    and the spine bent along :data:`SPINE_CHAIN` (a shared bend plus each bone's own turn)."""
-    turns = {bone: _turn(rng, limit).tolist() for bone, limit in LIMB_TURNS_DEG.items()}
-    bend = _turn(rng, SPINE_BEND_DEG) / len(SPINE_CHAIN)
-    for bone in SPINE_CHAIN:
-        turns[bone] = (Rotation.from_rotvec(bend) * Rotation.from_rotvec(_turn(rng, SPINE_OWN_DEG))).as_rotvec().tolist()
-    return {"source": "bones", "turns": turns}
-
-
-def random_pose_digest() -> str:
-    """Short hash of the random limb pose's limits, so a cache built with other limits is not reused."""
-    text = json.dumps([LIMB_TURNS_DEG, SPINE_CHAIN, SPINE_BEND_DEG, SPINE_OWN_DEG], sort_keys=True)
-    return hashlib.sha1(text.encode()).hexdigest()[:8]
-
-
 def _init_worker(makehuman: str) -> None:
     global _MODEL
     from training.makehuman import load_model
@@ -130,7 +93,7 @@ def _body_samples(job: tuple) -> tuple[np.ndarray, np.ndarray]:
     from training.dataset import SampleSpec, sample_pose, sample_shape
 
     split, subject, pose_index, seed, pose_kind, sample_seed = job
-    spec = SampleSpec(split, subject, pose_index, seed, pose_kind == "wide")
+    spec = SampleSpec(split, subject, pose_index, seed, "wide" if pose_kind == "wide" else "standard")
     pose = random_limb_pose(np.random.default_rng(sample_seed)) if pose_kind == "random" else sample_pose(_MODEL, spec)[1]
     V, Q, pelvis = _MODEL.posed_body_and_pelvis(sample_shape(_MODEL, spec), pose)
     samples, centre, scale = normalised_surface_samples(V, triangulate_quads(Q), DATA_POINTS, seed=sample_seed)
@@ -153,7 +116,7 @@ def point_sets(makehuman: str, split: str, count: int, seed: int, pose_kind: str
     from training.dataset import plan
 
     n = {"train": (count, 0, 0), "val": (0, count, 0), "test": (0, 0, count)}[split]
-    specs = [s for s in plan(*n, seed=seed, wide_poses=pose_kind == "wide") if s.split == split]
+    specs = [s for s in plan(*n, seed=seed, poses="wide" if pose_kind == "wide" else "standard") if s.split == split]
     jobs = [(s.split, s.subject, s.pose_index, s.seed, pose_kind, 1000 * seed + k) for k, s in enumerate(specs)]
     with get_context("spawn").Pool(processes, initializer=_init_worker, initargs=(makehuman,)) as pool:
         bodies = pool.map(_body_samples, jobs, chunksize=8)
