@@ -141,3 +141,21 @@ def test_a_mirror_averaged_field_keeps_the_networks_cones():
     out = run(mesh, FieldRequest("learned", up=[0, 1, 0], forward=[0, 0, 1]), QuadRequest(symmetry="auto", quality=False))
     assert out.report["symmetry"]["enforced"]
     assert out.field.provenance["cones"] == {"placed": False, "reason": "the field is mirror-averaged for a symmetric quad mesh"}
+
+
+def test_the_rows_cache_is_read_only_for_the_backbone_that_wrote_it(tmp_path):
+    from core.learned.infer import load_checkpoint
+    from training.cone_head import training_rows
+
+    write_cube_sample(tmp_path / "s0.npz", 14, 6, 1.0, 0)
+    files, cache = [tmp_path / "s0.npz"], tmp_path / "rows.npz"
+    model, _ = load_checkpoint()
+    X, T = training_rows(model, files, np.random.default_rng(0), str(cache))
+    with np.load(cache) as z:
+        stored = dict(z)
+    np.savez(cache, **{**stored, "features": stored["features"] + 1.0})
+    again, _ = training_rows(model, files, np.random.default_rng(0), str(cache))
+    assert torch.equal(again, X + 1.0)  # same backbone: the cached rows
+    np.savez(cache, **{**stored, "features": stored["features"] + 1.0, "backbone": np.array("another network")})
+    fresh, _ = training_rows(model, files, np.random.default_rng(0), str(cache))
+    assert torch.equal(fresh, X)  # another backbone: computed anew

@@ -185,17 +185,18 @@ def detection_metrics(rows, detection: Detection) -> dict:
 
 
 def training_rows(model, files: list[Path], rng: np.random.Generator, cache: str | None) -> tuple[torch.Tensor, torch.Tensor]:
-    """(features, targets) of all training samples' kept faces; from ``cache`` when it holds the same files."""
-    names = np.array([str(f) for f in files])
+    """(features, targets) of all training samples' kept faces; from ``cache`` when it holds the same files
+    read by the same frame network (its features change with every retrained backbone)."""
+    names, backbone = np.array([str(f) for f in files]), np.array(backbone_fingerprint(model))
     if cache and Path(cache).is_file():
         with np.load(cache, allow_pickle=False) as z:
-            if np.array_equal(z["files"], names):
+            if np.array_equal(z["files"], names) and "backbone" in z.files and str(z["backbone"]) == str(backbone):
                 return torch.from_numpy(z["features"]), torch.from_numpy(z["targets"])
     parts = [sample_rows(model, f, rng) for f in files]
     X, T = np.concatenate([x for x, _ in parts]), np.concatenate([t for _, t in parts])
     if cache:
         Path(cache).parent.mkdir(parents=True, exist_ok=True)
-        np.savez(cache, features=X, targets=T, files=names)
+        np.savez(cache, features=X, targets=T, files=names, backbone=backbone)
     return torch.from_numpy(X), torch.from_numpy(T)
 
 
