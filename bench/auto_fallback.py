@@ -8,7 +8,8 @@ of its expert mesh Q (bench/layout_table.py's T40), three quad meshes scored aga
 (core.quality.layout_score): the learned field with the body's own axes declared, the learned field
 with its axes estimated (no axes given, as a user's request), and the curvature field asked for the
 expert's quad count. Each body also gets the decision of method=auto on T40 (core.pipeline.compute_field):
-its vote agreement and body likeness, and which field it picks; the "auto" row takes the estimated
+its vote agreement, body likeness and (where those keep the network) the network's self-disagreement
+(core.learned.self_agreement), and which field it picks; the "auto" row takes the estimated
 learned row where auto keeps the network and the curvature row where it falls back. Prints the means
 (edge flow mean / p90, singularity recall / precision within 2 expert edges, quads over the expert's)
 and one line per body.
@@ -50,7 +51,8 @@ def score_body(path: str) -> dict:
     estimated = compute_field(t40, FieldRequest(method="learned")) if picked_curvature else auto
     curvature = auto if picked_curvature else layout_table._field(t40, "curvature", expert)
     row = {"sample": Path(path).stem, "pose": pose, "agreement": auto.provenance["axes"]["agreement"],
-           "likeness": auto.provenance["axes"]["body_likeness"], "picked": auto.provenance["method"]}
+           "likeness": auto.provenance["axes"]["body_likeness"], "picked": auto.provenance["method"],
+           "disagreement": auto.provenance.get("self_disagreement_deg")}
     for name, ff, target in ((ROWS[0], declared, None), (ROWS[1], estimated, None), (ROWS[2], curvature, len(expert[1]))):
         score = layout_table._score(t40, ff, expert, target)
         row[name] = None if "error" in score else _summary(score)
@@ -92,11 +94,13 @@ def main() -> int:
         mean = np.mean(ok, axis=0).tolist() if ok else None
         print(f"| {name} | {len(ok)} | {_cells(mean)} |")
     print()
-    print("| body | pose | agreement | likeness | auto picks | " + " | ".join(f"{n}: flow / p90" for n in ROWS[:3]) + " |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| body | pose | agreement | likeness | self-disagreement (°) | auto picks | "
+          + " | ".join(f"{n}: flow / p90" for n in ROWS[:3]) + " |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         flows = " | ".join("failed" if r[n] is None else f"{r[n][0]:.1f} / {r[n][1]:.1f}" for n in ROWS[:3])
-        print(f"| {r['sample']} | {r['pose']} | {r['agreement']:.2f} | {r['likeness']:.3f} | {r['picked']} | {flows} |")
+        disagreement = "–" if r["disagreement"] is None else f"{r['disagreement']:.2f}"
+        print(f"| {r['sample']} | {r['pose']} | {r['agreement']:.2f} | {r['likeness']:.3f} | {disagreement} | {r['picked']} | {flows} |")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Body likeness and vote agreement of a split's bodies against meshes that are not bodies.
+"""Body likeness, vote agreement and self-disagreement of a split's bodies against meshes that are not bodies.
 
     .venv/bin/python bench/body_likeness.py --data data/mh8k-test --split test [--rotations 3] \\
         [--extra out/nonbody/spot.obj ...]
@@ -8,9 +8,11 @@ and its axes estimated, none declared (core.learned.orientation.resolve_axes).
 The non-bodies are those of training.nonbodies (torus, cube, sphere, chair of boxes, quadruped of
 ellipsoids, a genus-2 figure) plus any ``--extra`` mesh files. The split's bodies are grouped by pose
 source (pose-unit blends, each BVH file). Prints, per group, the body distance, the likeness and the
-orientation networks' vote agreement (min / median / max) and how many estimates method=auto sends
-to the curvature field (likeness below core.learned.orientation.LIKENESS_THRESHOLD or agreement
-below MIN_AGREEMENT); then whether the distances of bodies and non-bodies overlap.
+orientation networks' vote agreement, the frame network's self-disagreement in the estimated axes
+(core.learned.self_agreement; min / median / max) and how many estimates method=auto sends to the
+curvature field (likeness below core.learned.orientation.LIKENESS_THRESHOLD, agreement below
+MIN_AGREEMENT or self-disagreement above MAX_SELF_DISAGREEMENT_DEG); then whether the distances of
+bodies and non-bodies overlap.
 """
 from __future__ import annotations
 
@@ -22,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 
-def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float, float]]:
-    """(body distance, body likeness, vote agreement) of ``mesh`` under each random rotation."""
+def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float, float, float]]:
+    """(body distance, body likeness, vote agreement, self-disagreement) of ``mesh`` under each random rotation."""
+    from core.learned.infer import learned_field
     from core.learned.orientation import resolve_axes
     from core.mesh import TriMesh
     from training.evaluate import random_turn
@@ -31,8 +34,10 @@ def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float, flo
     out = []
     for draw in range(rotations):
         R = random_turn(index, draw)
-        est = resolve_axes(TriMesh(mesh.vertices @ R.T, mesh.faces))
-        out.append((est.body_distance, est.body_likeness, est.agreement))
+        turned = TriMesh(mesh.vertices @ R.T, mesh.faces)
+        est = resolve_axes(turned)
+        disagreement = learned_field(turned, axes=est, cones=False, self_check=True).provenance["self_disagreement_deg"]
+        out.append((est.body_distance, est.body_likeness, est.agreement, disagreement))
     return out
 
 
@@ -46,6 +51,7 @@ def main() -> int:
     import torch
 
     from core.learned.orientation import LIKENESS_THRESHOLD, MIN_AGREEMENT
+    from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG
     from core.mesh import TriMesh, load, validate
     from training.nonbodies import NON_BODIES
     from training.samples import split_files
@@ -68,14 +74,15 @@ def main() -> int:
         others[Path(path).stem] = likenesses(load(Path(path).read_bytes(), fmt), args.rotations, 2000 + k)
     print()
     print("| meshes | estimates | body distance min | median | max | likeness min | median | max "
-          "| agreement min | median | max | auto uses curvature |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| agreement min | median | max | self-disagreement min | median | max | auto uses curvature |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, values in {**groups, **others}.items():
-        d, like, agree = np.asarray(values).T
-        fallback = int(((like < LIKENESS_THRESHOLD) | (agree < MIN_AGREEMENT)).sum())
+        d, like, agree, dis = np.asarray(values).T
+        fallback = int(((like < LIKENESS_THRESHOLD) | (agree < MIN_AGREEMENT) | (dis > MAX_SELF_DISAGREEMENT_DEG)).sum())
         print(f"| {name} | {len(d)} | {d.min():.3f} | {np.median(d):.3f} | {d.max():.3f} | "
               f"{like.min():.3f} | {np.median(like):.3f} | {like.max():.3f} | "
-              f"{agree.min():.2f} | {np.median(agree):.2f} | {agree.max():.2f} | {fallback} of {len(d)} |")
+              f"{agree.min():.2f} | {np.median(agree):.2f} | {agree.max():.2f} | "
+              f"{dis.min():.2f} | {np.median(dis):.2f} | {dis.max():.2f} | {fallback} of {len(d)} |")
     body_d = np.asarray(bodies)[:, 0]
     other_d = np.concatenate([np.asarray(v)[:, 0] for v in others.values()])
     like_b = np.asarray(bodies)[:, 1]

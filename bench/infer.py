@@ -4,7 +4,8 @@
 
 Prints, for one MakeHuman body remesh with about ``--faces`` triangles: the time of
 ``learned_field`` (resample to the network's resolution, spirals, network, smoothing, transfer back)
-and its parts, the time of ``curvature_field`` on the same mesh, and their ratio; then
+and its parts, the same with the self-agreement check that method=auto adds (two more network
+passes, core.learned.self_agreement), the time of ``curvature_field`` on the same mesh, and the ratio; then
 the time of one training step (small config, 16k faces, 4000 sampled faces) against the
 paper config's step on the same mesh. Medians of ``--repeats`` runs after one warm-up.
 """
@@ -80,10 +81,12 @@ def main() -> None:
 
     timed_parts()
     learned = median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
+    checked = median_seconds(lambda: learned_field(mesh, args.checkpoint, self_check=True), args.repeats)
     curvature = median_seconds(lambda: curvature_field(mesh), args.repeats)
     print(f"learned_field   {learned:7.3f} s  (median, axes estimated; one first run's parts: orientation "
           f"{parts['orientation']:.3f}, resample {parts['resample']:.3f}, "
           f"spirals+network {parts['network']:.3f}, smoothing {parts['smoothing']:.3f}, transfer {parts['transfer']:.3f})")
+    print(f"learned_field, self-checked as method=auto runs it: {checked:.3f} s (median; {checked / learned:.2f}x learned_field)")
     print(f"curvature_field {curvature:7.3f} s")
     print(f"ratio learned / curvature: {learned / curvature:.2f}   goal: learned <= 1 s -> {'met' if learned <= 1.0 else 'NOT met'}")
 

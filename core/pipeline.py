@@ -22,8 +22,9 @@ from core.mesh.mirror_plane import SYMMETRY_MODES, SYMMETRY_RESIDUAL, MirrorPlan
 if TYPE_CHECKING:  # the learned method imports torch; the curvature path and `quadfield quad --field` do not
     from core.learned.orientation import Axes
 
-#: "auto": learned, or curvature where the mesh looks unlike a body or the orientation networks have no
-#: answer for it (core.learned.orientation's likeness and vote agreement)
+#: "auto": learned, or curvature where the mesh looks unlike a body, the orientation networks have no
+#: answer for it (core.learned.orientation's likeness and vote agreement), or the frame network is unsure of
+#: it (core.learned.self_agreement)
 METHODS = ("auto", "learned", "curvature")
 #: the methods that need the network's checkpoint
 NETWORK_METHODS = ("auto", "learned")
@@ -106,7 +107,12 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     fallback = _unknown_to_networks(axes) if request.method == "auto" else None
     if fallback:
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback})
-    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones)
+    auto = request.method == "auto"
+    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones, self_check=auto)
+    fallback = _unsure_network(ff.provenance["self_disagreement_deg"]) if auto else None
+    if fallback:
+        return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback,
+                                          "self_disagreement_deg": ff.provenance["self_disagreement_deg"]})
     ff.provenance["requested"] = request.method
     if singularities:
         ff.singularities = field_singularities(mesh, ff)
@@ -127,6 +133,18 @@ def _unknown_to_networks(axes: Axes) -> str | None:
                 f"votes agree: agreement {axes.agreement:.2f}, below {MIN_AGREEMENT:g}; a body in a pose far from "
                 f"the training poses, or not a body), {anyway}")
     return None
+
+
+def _unsure_network(disagreement: float) -> str | None:
+    """Why method=auto should not keep the network's field, or None: its frames move too much when the
+    mesh is turned a little (core.learned.self_agreement), as they do where its error is large."""
+    from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG, TURN_DEG
+
+    if disagreement <= MAX_SELF_DISAGREEMENT_DEG:
+        return None
+    return (f"The network is unsure of this mesh: its frames move by {disagreement:.2f}° on average when the mesh "
+            f"is turned by {TURN_DEG:g}° (above {MAX_SELF_DISAGREEMENT_DEG:g}°; a pose or shape far from the "
+            "training bodies), so the curvature field was used; ask for method=learned to use the network anyway.")
 
 
 def _curvature(mesh: TriMesh, request: FieldRequest, provenance: dict) -> FrameField:

@@ -5,6 +5,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG, TURN_DEG
 from core.mesh.mirror_plane import SYMMETRY_RESIDUAL
 
 JobStatusName = Literal["queued", "running", "succeeded", "failed"]
@@ -172,6 +173,9 @@ class FieldProvenance(BaseModel):
     requested: str = Field(description="the method the request asked for (auto when it named none)")
     axes: FieldAxes | None = Field(None, description="for auto and learned: the axes used and the body likeness")
     fallback: str | None = Field(None, description="why auto used the curvature field, when it did")
+    self_disagreement_deg: float | None = Field(
+        None, description="for auto: the mean angle (degrees) by which the network's frames move when the mesh is turned "
+                          f"by {TURN_DEG:g}° (core.learned.self_agreement); above {MAX_SELF_DISAGREEMENT_DEG:g} auto uses curvature")
     cones: ConePlacement | None = Field(None, description="for the learned field: where its cones came from")
 
 

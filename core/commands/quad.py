@@ -78,7 +78,7 @@ def print_provenance(provenance: dict) -> None:
     if provenance.get("method") == "learned" and axes:
         fmt = lambda d: " ".join(f"{x:.3g}" for x in d)  # noqa: E731
         print(f"field learned; axes {axes['source']}: up {fmt(axes['up'])}, forward {fmt(axes['forward'])} "
-              f"(body likeness {axes['body_likeness']:.2f})")
+              f"(body likeness {axes['body_likeness']:.2f})" + _self_agreement(provenance))
     elif provenance.get("method"):
         print(f"field {provenance['method']}")
     cones = provenance.get("cones")
@@ -86,6 +86,11 @@ def print_provenance(provenance: dict) -> None:
         print(f"cones from the cone head: {cones['predicted']} predicted, {cones['moved']} units of index 1/4 moved")
     elif cones:
         print(f"the network's own cones: {cones['reason']}")
+
+
+def _self_agreement(provenance: dict) -> str:
+    d = provenance.get("self_disagreement_deg")
+    return "" if d is None else f"; the network's frames move {d:.2f}° when the mesh is turned a little"
 
 
 def print_symmetry(symmetry: dict) -> None:

@@ -28,6 +28,7 @@ from core.learned.config import NetworkConfig
 from core.learned.device import inference_device
 from core.learned.network import FrameFieldNet, prepare
 from core.learned.orientation import Axes, resolve_axes
+from core.learned.self_agreement import self_disagreement
 from core.learned.transfer import transfer
 from core.mesh import MeshError, TriMesh, face_frames
 
@@ -115,6 +116,7 @@ def _predict(model: FrameFieldNet, cone_model: ConeModel | None, vertices: np.nd
 def learned_field(
     mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES,
     axes: Axes | None = None, device: str | None = None, cones: bool = True, cone_checkpoint: str | Path | None = None,
+    self_check: bool = False,
 ) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
 
@@ -129,12 +131,18 @@ def learned_field(
     used when that file exists and was trained on this frame network) on a mesh finer than the
     network's resolution (a coarser one's vertices lie too far apart to hold a cone where it is
     predicted); ``provenance["cones"]`` says what was done.
+
+    ``self_check``: also run the network on the mesh turned a little
+    (:func:`core.learned.self_agreement.self_disagreement`, two more passes) and record how far its
+    frames moved as ``provenance["self_disagreement_deg"]``.
     """
     model, _ = load_checkpoint(checkpoint)
     axes = axes if axes is not None else resolve_axes(mesh, up, forward)
     cone_model, note = _cone_model(model, mesh, cones, cone_checkpoint)
-    field, placed = _learned_field(model, mesh, axes.rotation, smoothing_passes, device, cone_model)
+    field, placed, disagreement = _learned_field(model, mesh, axes.rotation, smoothing_passes, device, cone_model, self_check)
     field.provenance = {"method": "learned", "axes": axes.to_json(), "cones": placed or note}
+    if self_check:
+        field.provenance["self_disagreement_deg"] = disagreement
     return field
 
 
@@ -161,13 +169,15 @@ def _fingerprint(model: FrameFieldNet) -> str:
 
 
 def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int, device: str | None,
-                   cone_model: ConeModel | None = None) -> tuple[FrameField, dict]:
+                   cone_model: ConeModel | None = None, self_check: bool = False) -> tuple[FrameField, dict, float | None]:
+    """(field, cone provenance, self-disagreement in degrees or None when not checked)."""
     V, F = resample_for_network(mesh, model.config.target_faces)
     if cone_model is None:
         u, v = predict(model, V @ R.T, F, device)
     else:
         u, v, cones = predict_with_cones(model, cone_model, V @ R.T, F, device)
         cones.positions = cones.positions @ R
+    disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v) if self_check else None
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:
@@ -179,8 +189,8 @@ def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing
             u, v = smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, smoothing_passes, SMOOTHING_WEIGHT)
             field = FrameField.from_world(field.frames, u, v)
     if cone_model is None:
-        return field, {}
-    return place_cones(mesh, field, cones, cone_model)
+        return field, {}, disagreement
+    return *place_cones(mesh, field, cones, cone_model), disagreement
 
 
 def place_cones(mesh: TriMesh, field: FrameField, cones: Cones, cone_model: ConeModel) -> tuple[FrameField, dict]:
