@@ -92,6 +92,12 @@ def main() -> int:
           f"{'apart, no overlap' if body_d.max() < other_d.min() else 'OVERLAP'}; below the threshold "
           f"{LIKENESS_THRESHOLD} of method=auto: {int((like_b < LIKENESS_THRESHOLD).sum())} of {len(like_b)} body estimates, "
           f"{int((like_o < LIKENESS_THRESHOLD).sum())} of {len(like_o)} non-body estimates")
+    dis_b = np.asarray(bodies)[:, 3]
+    dis_o = np.concatenate([np.asarray(v)[:, 3] for v in others.values()])
+    print(f"largest body self-disagreement {dis_b.max():.2f}°, smallest non-body {dis_o.min():.2f}°: "
+          f"{'apart, no overlap' if dis_b.max() < dis_o.min() else 'OVERLAP'}; above the threshold "
+          f"{MAX_SELF_DISAGREEMENT_DEG:g}° of method=auto: {int((dis_b > MAX_SELF_DISAGREEMENT_DEG).sum())} of {len(dis_b)} body "
+          f"estimates, {int((dis_o > MAX_SELF_DISAGREEMENT_DEG).sum())} of {len(dis_o)} non-body estimates")
     return 0
 
 
