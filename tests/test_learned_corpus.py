@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from meshes import cube, sphere, torus
 
+from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG
 from core.mesh import validate
 from core.mesh.quadmesh import face_components
 from core.mesh.remesh import isotropic_remesh
@@ -123,13 +124,15 @@ AUTO_CASES = {
 
 
 @pytest.mark.parametrize("name", sorted(AUTO_CASES))
-def test_auto_picks_the_method_by_body_likeness_and_vote_agreement(name):
+def test_auto_picks_the_method_by_body_likeness_vote_agreement_and_self_agreement(name):
     build, method, up = AUTO_CASES[name]
     mesh = validate(*build())
     out = run(mesh, FieldRequest("auto"), QuadRequest(quality=False))
     provenance = out.field.provenance
     assert provenance["method"] == method and provenance["requested"] == "auto"
     assert ("fallback" in provenance) == (method == "curvature")
+    if method == "learned":  # the box under a body's feet is not counted: the check reads the largest piece
+        assert provenance["self_disagreement_deg"] <= MAX_SELF_DISAGREEMENT_DEG
     if up is not None:
         assert np.degrees(np.arccos(np.dot(provenance["axes"]["up"], up))) < 10.0
     assert len(out.quads) > 1000 and out.report["checks"]["manifold_edges"]

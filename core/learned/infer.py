@@ -27,7 +27,7 @@ from core.learned.cone_head import DEFAULT_CONE_HEAD, ConeModel, Cones, backbone
 from core.learned.config import NetworkConfig
 from core.learned.device import inference_device
 from core.learned.network import FrameFieldNet, prepare
-from core.learned.orientation import Axes, resolve_axes
+from core.learned.orientation import Axes, largest_piece_mask, resolve_axes
 from core.learned.self_agreement import self_disagreement
 from core.learned.transfer import transfer
 from core.mesh import MeshError, TriMesh, face_frames
@@ -177,7 +177,10 @@ def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing
     else:
         u, v, cones = predict_with_cones(model, cone_model, V @ R.T, F, device)
         cones.positions = cones.positions @ R
-    disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v) if self_check else None
+    disagreement = None
+    if self_check:
+        body = largest_piece_mask(TriMesh(V, F))
+        disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v, body)
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
     if V is mesh.vertices and F is mesh.faces:

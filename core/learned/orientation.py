@@ -244,12 +244,17 @@ class Axes:
 def largest_piece(mesh: TriMesh) -> np.ndarray:
     """(k, 3) the faces of the mesh's piece (vertex-connected) with the largest area: the body of a
     mesh that also has eyeballs, a plinth or props."""
+    return mesh.faces[largest_piece_mask(mesh)]
+
+
+def largest_piece_mask(mesh: TriMesh) -> np.ndarray:
+    """(f,) bool: which faces belong to :func:`largest_piece`."""
     from core.mesh.quadmesh import face_components
 
     count, label = face_components(mesh.faces, len(mesh.vertices))
     if count <= 1:
-        return mesh.faces
-    return mesh.faces[label == np.argmax(np.bincount(label, weights=mesh.frames.area))]
+        return np.ones(mesh.num_faces, bool)
+    return label == np.argmax(np.bincount(label, weights=mesh.frames.area))
 
 
 def resolve_axes(mesh: TriMesh, up=None, forward=None, checkpoint: str | Path | None = None) -> Axes:
