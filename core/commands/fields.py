@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from core.commands.learned_options import METHOD_HELP, add_axes_and_cones
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("gt-field", help="ground-truth frame field of a triangle mesh from an expert quad mesh (paper §3.1)")
@@ -16,16 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("field", help="infer a frame field for a mesh")
     p.add_argument("input", help="triangle mesh (OBJ, PLY, STL, OFF, GLB)")
     p.add_argument("-o", "--output", required=True, help="output field JSON")
-    p.add_argument("--method", choices=["auto", "learned", "curvature"], default="auto",
-                   help="auto (default): learned, or curvature for a mesh that does not look like a body")
+    p.add_argument("--method", choices=["auto", "learned", "curvature"], default="auto", help=METHOD_HELP)
     p.add_argument("--checkpoint", default=None, help="network checkpoint (default models/default.pt)")
-    p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the mesh's up direction for the learned field (default: estimated; a z-up scan: 0 0 1)")
-    p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the direction the body faces, for the learned field (default: estimated)")
+    add_axes_and_cones(p)
     p.add_argument("--edge-length", type=float, default=None, help="target edge length for the curvature method")
-    p.add_argument("--no-cones", action="store_true",
-                   help="keep the network's own cones (default: move them to the cone head's predictions)")
     p.set_defaults(func=_cmd_field)
 
     p = sub.add_parser("compare-fields", help="paper Table-1 metrics of a field against ground truth")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from core.commands.learned_options import METHOD_HELP, add_axes_and_cones
 from core.mesh.mirror_plane import SYMMETRY_MODES
 
 
@@ -15,20 +16,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--field", default=None, help="frame field JSON for this mesh (quadfield.frame_field/1)")
     src.add_argument("--method", choices=["auto", "learned", "curvature"], default=None,
-                     help="compute the field (default auto: learned, or curvature for a mesh that does not look like a body)")
+                     help="compute the field: " + METHOD_HELP)
     p.add_argument("--checkpoint", default=None, help="network checkpoint for --method learned")
-    p.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the mesh's up direction for the learned field (default: estimated; a z-up scan: 0 0 1)")
-    p.add_argument("--forward", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                   help="the direction the body faces, for the learned field (default: estimated)")
+    add_axes_and_cones(p)
     size = p.add_mutually_exclusive_group()
     size.add_argument("--target-faces", type=int, default=None, help="about this many quads")
     size.add_argument("--scale", type=float, default=None, help="multiply the field's edge lengths by S")
     p.add_argument("--symmetry", choices=SYMMETRY_MODES, default="auto",
                    help="mirror symmetry of the quad mesh: auto (find the mesh's mirror plane; enforced when there is one), "
                         "x, y or z (the plane's normal; enforced) or none (default auto)")
-    p.add_argument("--no-cones", action="store_true",
-                   help="keep the network's own cones (default: move them to the cone head's predictions)")
     p.add_argument("--time-limit", type=float, default=None, help="seconds allowed per stage")
     p.add_argument("--report", default=None, help="write the quadrangulation report (JSON) here")
     p.set_defaults(func=_cmd_quad)
