@@ -142,8 +142,8 @@ def _unsure_network(disagreement: float) -> str | None:
 
     if disagreement <= MAX_SELF_DISAGREEMENT_DEG:
         return None
-    return (f"The network is unsure of this mesh: its frames move by {disagreement:.2f}° on average when the mesh "
-            f"is turned by {TURN_DEG:g}° (above {MAX_SELF_DISAGREEMENT_DEG:g}°; a pose or shape far from the "
+    return (f"The network is unsure of this mesh: its frames move by {disagreement:.2f} degrees on average when the "
+            f"mesh is turned by {TURN_DEG:g} degrees (above {MAX_SELF_DISAGREEMENT_DEG:g}; a pose or shape far from the "
             "training bodies), so the curvature field was used; ask for method=learned to use the network anyway.")
 
 

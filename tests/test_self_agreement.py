@@ -48,3 +48,12 @@ def test_auto_keeps_the_network_on_a_standing_body_and_uses_curvature_on_a_split
     assert "network is unsure" in auto.provenance["fallback"]
     forced = compute_field(leap, FieldRequest("learned", **axes), singularities=False)
     assert forced.provenance["method"] == "learned" and "self_disagreement_deg" not in forced.provenance
+
+
+def test_the_fallback_sentence_names_the_numbers_in_plain_ascii():
+    from core.pipeline import _unsure_network
+
+    assert _unsure_network(MAX_SELF_DISAGREEMENT_DEG) is None
+    sentence = _unsure_network(3.5)
+    assert "3.50 degrees" in sentence and f"above {MAX_SELF_DISAGREEMENT_DEG:g}" in sentence
+    sentence.encode("ascii")  # it also travels as the X-Quadfield-Fallback header
