@@ -66,3 +66,22 @@ def test_shipped_checkpoint_serves_learned_fields(tmp_path):
         sync = c.post("/v1/quadmesh", files={"file": ("m.obj", ball)})
         assert sync.status_code == 200 and sync.headers["X-Quadfield-Field-Method"] == "curvature"
         assert "body likeness" in sync.headers["X-Quadfield-Fallback"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not SHIPPED.is_file(), reason="models/default.pt has not been trained and committed yet")
+def test_auto_reports_the_networks_self_agreement(tmp_path):
+    from meshes import body_quads
+    from service_inputs import obj_bytes
+
+    from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG
+    from core.mesh.quadmesh import triangulate_quads
+
+    V, Q = body_quads()
+    limits = {"max_faces": 40_000, "sync_max_faces": 40_000, "max_upload_bytes": 5_000_000}
+    with TestClient(create_app(make_settings(tmp_path, checkpoint=SHIPPED, **limits))) as c:
+        r = c.post("/v1/fields", files={"file": ("body.obj", obj_bytes(V, triangulate_quads(Q)))})  # default method: auto
+        assert r.status_code == 200, r.text
+        provenance = r.json()["provenance"]
+        assert provenance["method"] == "learned" and provenance["requested"] == "auto"
+        assert 0.0 < provenance["self_disagreement_deg"] <= MAX_SELF_DISAGREEMENT_DEG
