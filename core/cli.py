@@ -4,30 +4,43 @@ The core commands live in :mod:`core.commands`; the training and service package
 theirs through the ``quadfield.commands`` entry-point group (see pyproject.toml), so core
 never imports them. Every command module has ``register(subparsers)`` adding parsers whose
 ``func(args) -> int`` runs it, and imports what a command needs only when it runs, so that
-``quadfield quad`` does not load torch. Errors print one line and exit non-zero.
+``quadfield quad`` does not load torch. The entry points are read only when the command is
+not a core one (or for the overall help), which keeps a core command's start-up short.
+Errors print one line and exit non-zero.
 """
 from __future__ import annotations
 
 import argparse
 import sys
-from importlib.metadata import entry_points
 
 from core.commands import fields, quad
 from core.errors import CliError, MeshError
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser for ``argv`` (None: every command, the core ones and the entry points')."""
     parser = argparse.ArgumentParser(prog="quadfield", description="Learned frame fields and quad meshes.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     fields.register(sub)
     quad.register(sub)
-    for ep in entry_points(group="quadfield.commands"):
-        ep.load()(sub)  # a command module that cannot be imported is an error, not a missing command
+    if _command(argv) not in sub.choices:
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group="quadfield.commands"):
+            ep.load()(sub)  # a command module that cannot be imported is an error, not a missing command
     return parser
 
 
+def _command(argv: list[str] | None) -> str | None:
+    """The command word of ``argv`` (its first argument that is not an option), or None."""
+    if argv is None:
+        return None
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
 def main(argv: list[str] | None = None) -> None:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
     try:
         code = args.func(args)
     except MeshError as exc:

@@ -88,3 +88,16 @@ def test_quad_symmetry_auto_reports_the_plane_and_none_does_not(tmp_path):
     assert "mirror" not in out.stdout
     bad = run("quad", str(tmp_path / "blob.obj"), "-o", str(tmp_path / "x.obj"), "--symmetry", "w", check=False)
     assert bad.returncode == 2 and "--symmetry" in bad.stderr
+
+
+def test_a_core_command_is_parsed_without_reading_the_entry_points():
+    from core.cli import build_parser
+
+    def commands(parser):
+        return set(next(a for a in parser._actions if a.dest == "command").choices)
+
+    core = commands(build_parser(["quad", "in.obj", "-o", "out.obj"]))
+    assert {"quad", "score", "field", "gt-field", "compare-fields"} == core
+    everything = commands(build_parser(None))
+    assert core < everything and {"train", "serve", "dataset"} <= everything
+    assert commands(build_parser(["train", "--data", "d"])) == everything
