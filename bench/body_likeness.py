@@ -24,6 +24,11 @@ from pathlib import Path
 import numpy as np
 
 
+def pose_group(source: str) -> str:
+    """A sample's pose source as a table group: the BVH file's name, or "pose-unit blends"."""
+    return Path(source.split(":", 1)[1]).name if source.startswith("bvh:") else "pose-unit blends"
+
+
 def likenesses(mesh, rotations: int, index: int) -> list[tuple[float, float, float, float]]:
     """(body distance, body likeness, vote agreement, self-disagreement) of ``mesh`` under each random rotation."""
     from core.learned.infer import learned_field
@@ -63,8 +68,7 @@ def main() -> int:
         with np.load(path) as z:
             mesh = TriMesh(np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64))
             source = str(z["pose_source"])
-        pose = Path(source.split(":", 1)[1]).name if source.startswith("bvh:") else "pose-unit blends"
-        groups.setdefault(f"{args.split} split bodies, {pose}", []).extend(likenesses(mesh, args.rotations, k))
+        groups.setdefault(f"{args.split} split bodies, {pose_group(source)}", []).extend(likenesses(mesh, args.rotations, k))
     bodies = [v for values in groups.values() for v in values]
     others: dict[str, list[float]] = {}
     for k, (name, make) in enumerate(sorted(NON_BODIES.items())):

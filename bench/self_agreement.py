@@ -2,9 +2,10 @@
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/self_agreement.py --data data/mh8k-val --split val
 
-For every body of the split, in its own axes (declared, as built): the network's per-face angle error
-against the GT field (raw predictions, core.fields.frame_field.matched_errors) and its self-disagreement
-(core.learned.self_agreement.self_disagreement: the mean angle its frames move by when the mesh is
+For every body of the split, in its own axes (declared, as built), the learned field as method=auto
+computes it (core.learned.infer.learned_field with self_check, no smoothing, no cones): the network's
+per-face angle error against the GT field (core.fields.frame_field.matched_errors) and its
+self-disagreement (core.learned.self_agreement: the mean angle its frames move by when the mesh is
 turned by 10° about each of two horizontal axes). Prints, per pose source, min / median / max of both,
 their correlation over all bodies, and which bodies method=auto's threshold would send to curvature.
 """
@@ -13,7 +14,6 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -24,25 +24,25 @@ def main() -> int:
     parser.add_argument("--split", default="val")
     args = parser.parse_args()
     import torch
+    from body_likeness import pose_group
 
     from core.fields.frame_field import matched_errors
-    from core.learned.infer import load_checkpoint, predict
-    from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG, self_disagreement
+    from core.learned.infer import learned_field
+    from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG
+    from core.mesh import TriMesh
     from training.samples import split_files
 
     torch.set_num_threads(1)
-    model, _ = load_checkpoint()
     print(f"Command: `OMP_NUM_THREADS=1 .venv/bin/python {' '.join(shlex.quote(a) for a in sys.argv)}`")
     groups: dict[str, list[tuple[float, float]]] = {}
     for path in split_files(args.data, args.split):
         with np.load(path) as z:
             V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
             gu, gv, source = np.asarray(z["gt_u"], np.float64), np.asarray(z["gt_v"], np.float64), str(z["pose_source"])
-        u, v = predict(model, V, F)
-        error = float(matched_errors(u, v, gu, gv)["angle_deg"].mean())
-        disagreement = self_disagreement(lambda W: predict(model, W, F), V, u, v)  # noqa: B023
-        pose = Path(source.split(":", 1)[1]).name if source.startswith("bvh:") else "pose-unit blends"
-        groups.setdefault(pose, []).append((error, disagreement))
+        raw = learned_field(TriMesh(V, F), up=[0.0, 1.0, 0.0], forward=[0.0, 0.0, 1.0], smoothing_passes=0, cones=False,
+                            self_check=True)
+        error = float(matched_errors(raw.u, raw.v, gu, gv)["angle_deg"].mean())
+        groups.setdefault(pose_group(source), []).append((error, raw.provenance["self_disagreement_deg"]))
     print()
     print("| bodies | n | network's mean angle min / median / max (°) | self-disagreement min / median / max (°) "
           f"| above {MAX_SELF_DISAGREEMENT_DEG:g}° (auto: curvature) |")
