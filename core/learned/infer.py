@@ -179,7 +179,7 @@ def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing
         cones.positions = cones.positions @ R
     disagreement = None
     if self_check:
-        body = largest_piece_mask(TriMesh(V, F))
+        body = largest_piece_mask(mesh if F is mesh.faces else TriMesh(V, F))  # the mesh's cached areas where it is not resampled
         disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v, body)
     u, v = u @ R, v @ R  # back to the mesh's own axes
     u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
