@@ -98,7 +98,7 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     if request.method == "curvature":
         return _curvature(mesh, request, {})  # it finds its singularities anyway
     from core.fields.singularities import field_singularities
-    from core.learned.infer import learned_field, load_checkpoint
+    from core.learned.infer import finish_field, load_checkpoint, raw_prediction
     from core.learned.orientation import resolve_axes
 
     if request.checkpoint is not None:
@@ -108,11 +108,13 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     if fallback:
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback})
     auto = request.method == "auto"
-    ff = learned_field(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones, self_check=auto)
-    fallback = _unsure_network(ff.provenance["self_disagreement_deg"]) if auto else None
-    if fallback:
+    raw = raw_prediction(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones,
+                         self_check=auto)
+    fallback = _unsure_network(raw.self_disagreement_deg) if auto else None
+    if fallback:  # decided before the prediction is smoothed, carried to the input's faces and given its cones
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback,
-                                          "self_disagreement_deg": ff.provenance["self_disagreement_deg"]})
+                                          "self_disagreement_deg": raw.self_disagreement_deg})
+    ff = finish_field(mesh, raw)
     ff.provenance["requested"] = request.method
     if singularities:
         ff.singularities = field_singularities(mesh, ff)

@@ -27,7 +27,8 @@ def test_frames_that_turn_with_the_mesh_agree_and_fixed_ones_do_not():
 
 
 @pytest.mark.slow
-def test_auto_keeps_the_network_on_a_standing_body_and_uses_curvature_on_a_split_leap(makehuman_body):
+def test_auto_keeps_the_network_on_a_standing_body_and_uses_curvature_on_a_split_leap(makehuman_body, monkeypatch):
+    import core.learned.infer
     from core.pipeline import FieldRequest, compute_field
     from training.dataset import SampleSpec, make_sample
     from training.makehuman import load_model
@@ -42,11 +43,16 @@ def test_auto_keeps_the_network_on_a_standing_body_and_uses_curvature_on_a_split
     assert str(sample["pose_source"]) == "bvh:poses/benchmark.bvh"
     leap = TriMesh(np.asarray(sample["tri_vertices"], np.float64), np.asarray(sample["tri_faces"], np.int64))
     axes = {"up": [0.0, 1.0, 0.0], "forward": [0.0, 0.0, 1.0]}
+    finished = []
+    finish = core.learned.infer.finish_field
+    monkeypatch.setattr(core.learned.infer, "finish_field", lambda *a, **k: finished.append(1) or finish(*a, **k))
     auto = compute_field(leap, FieldRequest("auto", **axes), singularities=False)
+    assert not finished  # auto decided on the raw frames and did not finish the learned field it does not use
     assert auto.provenance["method"] == "curvature" and auto.provenance["requested"] == "auto"
     assert auto.provenance["self_disagreement_deg"] > MAX_SELF_DISAGREEMENT_DEG
     assert "network is unsure" in auto.provenance["fallback"]
     forced = compute_field(leap, FieldRequest("learned", **axes), singularities=False)
+    assert finished == [1]
     assert forced.provenance["method"] == "learned" and "self_disagreement_deg" not in forced.provenance
 
 

@@ -13,6 +13,7 @@ predicts (core.fields.cones).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -113,12 +114,33 @@ def _predict(model: FrameFieldNet, cone_model: ConeModel | None, vertices: np.nd
     return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:]), cones
 
 
+@dataclass(frozen=True)
+class RawPrediction:
+    """The network's frames on the mesh it saw (the input, or its resample at the network's resolution),
+    before smoothing, transfer and cone placement: what :func:`finish_field` turns into the field."""
+
+    #: (n, 3), (m, 3): the mesh the network saw, in the input mesh's own axes
+    vertices: np.ndarray
+    faces: np.ndarray
+    #: (m, 3) each: the predicted frames, in mesh units and the mesh's own axes
+    u: np.ndarray
+    v: np.ndarray
+    axes: Axes
+    #: the cone head used (None: none) and its predicted cones in the mesh's own axes, or why no cones are placed
+    cone_model: ConeModel | None
+    cones: Cones | None
+    cone_note: dict
+    #: :func:`core.learned.self_agreement.self_disagreement` of the prediction, None when not checked
+    self_disagreement_deg: float | None
+
+
 def learned_field(
     mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES,
     axes: Axes | None = None, device: str | None = None, cones: bool = True, cone_checkpoint: str | Path | None = None,
     self_check: bool = False,
 ) -> FrameField:
-    """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt).
+    """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt):
+    :func:`raw_prediction`, then :func:`finish_field`.
 
     The network was trained on y-up bodies facing +z. ``up`` and ``forward`` name the mesh's own
     directions (a z-up scan: ``up=(0, 0, 1)``; a body facing +x: ``forward=(1, 0, 0)``); what is
@@ -136,13 +158,55 @@ def learned_field(
     (:func:`core.learned.self_agreement.self_disagreement`, two more passes) and record how far its
     frames moved as ``provenance["self_disagreement_deg"]``.
     """
+    raw = raw_prediction(mesh, checkpoint, up, forward, axes, device, cones, cone_checkpoint, self_check)
+    return finish_field(mesh, raw, smoothing_passes)
+
+
+def raw_prediction(
+    mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, axes: Axes | None = None,
+    device: str | None = None, cones: bool = True, cone_checkpoint: str | Path | None = None, self_check: bool = False,
+) -> RawPrediction:
+    """The network's frames (and the cone head's cones) on ``mesh`` resampled to the network's resolution,
+    with the self-disagreement when ``self_check``; the arguments are :func:`learned_field`'s. A caller that
+    may not keep the prediction (method=auto) decides on it here, before the smoothing, transfer and cone
+    placement of :func:`finish_field`."""
     model, _ = load_checkpoint(checkpoint)
     axes = axes if axes is not None else resolve_axes(mesh, up, forward)
     cone_model, note = _cone_model(model, mesh, cones, cone_checkpoint)
-    field, placed, disagreement = _learned_field(model, mesh, axes.rotation, smoothing_passes, device, cone_model, self_check)
-    field.provenance = {"method": "learned", "axes": axes.to_json(), "cones": placed or note}
+    R = axes.rotation
+    V, F = resample_for_network(mesh, model.config.target_faces)
+    found = None
+    if cone_model is None:
+        u, v = predict(model, V @ R.T, F, device)
+    else:
+        u, v, found = predict_with_cones(model, cone_model, V @ R.T, F, device)
+        found.positions = found.positions @ R
+    disagreement = None
     if self_check:
-        field.provenance["self_disagreement_deg"] = disagreement
+        body = largest_piece_mask(mesh if F is mesh.faces else TriMesh(V, F))  # the mesh's cached areas where it is not resampled
+        disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v, body)
+    return RawPrediction(V, F, u @ R, v @ R, axes, cone_model, found, note, disagreement)
+
+
+def finish_field(mesh: TriMesh, raw: RawPrediction, smoothing_passes: int = SMOOTHING_PASSES) -> FrameField:
+    """The field on ``mesh``'s faces from :func:`raw_prediction`: the frames smoothed, carried to the input's
+    faces where the network saw a resample (and smoothed again on a finer input), and the cones placed."""
+    V, F = raw.vertices, raw.faces
+    u, v = smooth_frames(V, F, raw.u, raw.v, smoothing_passes, SMOOTHING_WEIGHT)
+    if V is mesh.vertices and F is mesh.faces:
+        field = FrameField.from_world(mesh.frames, u, v)
+    else:
+        field = transfer(V, F, u, v, mesh)
+        if mesh.num_faces > len(F):
+            # a finer input holds each resampled face's frame on a patch of its faces: even the patches out
+            u, v = smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, smoothing_passes, SMOOTHING_WEIGHT)
+            field = FrameField.from_world(field.frames, u, v)
+    placed = raw.cone_note
+    if raw.cone_model is not None:
+        field, placed = place_cones(mesh, field, raw.cones, raw.cone_model)
+    field.provenance = {"method": "learned", "axes": raw.axes.to_json(), "cones": placed}
+    if raw.self_disagreement_deg is not None:
+        field.provenance["self_disagreement_deg"] = raw.self_disagreement_deg
     return field
 
 
@@ -166,34 +230,6 @@ def _cone_model(model: FrameFieldNet, mesh: TriMesh, cones: bool, path: str | Pa
 @lru_cache(maxsize=4)
 def _fingerprint(model: FrameFieldNet) -> str:
     return backbone_fingerprint(model)
-
-
-def _learned_field(model: FrameFieldNet, mesh: TriMesh, R: np.ndarray, smoothing_passes: int, device: str | None,
-                   cone_model: ConeModel | None = None, self_check: bool = False) -> tuple[FrameField, dict, float | None]:
-    """(field, cone provenance, self-disagreement in degrees or None when not checked)."""
-    V, F = resample_for_network(mesh, model.config.target_faces)
-    if cone_model is None:
-        u, v = predict(model, V @ R.T, F, device)
-    else:
-        u, v, cones = predict_with_cones(model, cone_model, V @ R.T, F, device)
-        cones.positions = cones.positions @ R
-    disagreement = None
-    if self_check:
-        body = largest_piece_mask(mesh if F is mesh.faces else TriMesh(V, F))  # the mesh's cached areas where it is not resampled
-        disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v, body)
-    u, v = u @ R, v @ R  # back to the mesh's own axes
-    u, v = smooth_frames(V, F, u, v, smoothing_passes, SMOOTHING_WEIGHT)
-    if V is mesh.vertices and F is mesh.faces:
-        field = FrameField.from_world(mesh.frames, u, v)
-    else:
-        field = transfer(V, F, u, v, mesh)
-        if mesh.num_faces > len(F):
-            # a finer input holds each resampled face's frame on a patch of its faces: even the patches out
-            u, v = smooth_frames(mesh.vertices, mesh.faces, field.u, field.v, smoothing_passes, SMOOTHING_WEIGHT)
-            field = FrameField.from_world(field.frames, u, v)
-    if cone_model is None:
-        return field, {}, disagreement
-    return *place_cones(mesh, field, cones, cone_model), disagreement
 
 
 def place_cones(mesh: TriMesh, field: FrameField, cones: Cones, cone_model: ConeModel) -> tuple[FrameField, dict]:
