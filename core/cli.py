@@ -31,6 +31,16 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _check_output_folders(args: argparse.Namespace) -> None:
+    """A command's output files (``--output``, ``--report``) must go to folders that exist: said before any work."""
+    from pathlib import Path
+
+    for name in ("output", "report"):
+        path = getattr(args, name, None)
+        if isinstance(path, str) and not Path(path).resolve().parent.is_dir():
+            raise MeshError("invalid_parameter", f"The folder of the {name} file '{path}' does not exist.")
+
+
 def _command(argv: list[str] | None) -> str | None:
     """The command word of ``argv`` (its first argument that is not an option), or None."""
     if argv is None:
@@ -42,11 +52,16 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv).parse_args(argv)
     try:
+        _check_output_folders(args)
         code = args.func(args)
     except MeshError as exc:
         print(f"quadfield: error: [{exc.code}] {exc.detail}", file=sys.stderr)
         sys.exit(2)
-    except (CliError, FileNotFoundError, ValueError) as exc:
+    except OSError as exc:  # a file the command reads or writes that the system refuses
+        where = f" '{exc.filename}'" if exc.filename else ""
+        print(f"quadfield: error: [io_error] {exc.strerror or exc}{where}.", file=sys.stderr)
+        sys.exit(2)
+    except (CliError, ValueError) as exc:
         print(f"quadfield: error: {exc}", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:

@@ -7,9 +7,11 @@ that method is asked for.
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from numbers import Integral
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -62,6 +64,16 @@ class QuadRequest:
     time_limit: float | None = None
     quality: bool = True
     symmetry: str = "none"
+
+    def __post_init__(self) -> None:
+        """Refuse sizes and limits no quad mesh can meet, before any work (the scale's range is the quadrangulator's)."""
+        if self.scale is not None and not (math.isfinite(self.scale) and self.scale > 0):
+            raise MeshError("invalid_parameter", f"The scale must be a positive number, not {self.scale}.")
+        if self.target_faces is not None and not (isinstance(self.target_faces, Integral) and not isinstance(self.target_faces, bool)
+                                                 and self.target_faces >= 1):
+            raise MeshError("invalid_parameter", f"The target face count must be a positive integer, not {self.target_faces}.")
+        if self.time_limit is not None and not (math.isfinite(self.time_limit) and self.time_limit > 0):
+            raise MeshError("invalid_parameter", f"The time limit must be a positive number of seconds, not {self.time_limit}.")
 
 
 @dataclass
@@ -189,6 +201,11 @@ def run(
     # a field to be mirror-averaged keeps the network's own cones: the cone head's are not placed in mirror pairs
     request = replace(field_request, cones=False) if averaged else field_request
     ff = given_field if given_field is not None else compute_field(mesh, request, singularities=not averaged)
+    if given_field is not None and symmetry.plane is not None:
+        # the symmetric layout moves the field's cones near the plane: find them in the frames, not in the upload's record
+        from core.fields.singularities import field_singularities
+
+        ff = replace(ff, singularities=field_singularities(mesh, ff))
     if averaged:
         ff = mirrored_field(mesh, ff, symmetry.plane)
         if "cones" in ff.provenance:

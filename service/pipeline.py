@@ -161,7 +161,7 @@ def given_field(mesh, inp: JobInput):
     """The uploaded field, parsed and checked against the mesh; None when the request names a method."""
     if inp.field is None:
         return None
-    return FrameField.from_json(parse_json_text(inp.field, "uploaded field"), mesh.frames)
+    return FrameField.from_json(parse_json_text(inp.field, "uploaded field"), mesh.frames, len(mesh.vertices))
 
 
 def run(inp: JobInput, progress: Progress = lambda stage, fraction: None) -> PipelineResult:

@@ -99,6 +99,7 @@ BAD_INPUTS = [
     ("nan_vertices", "m.obj", b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", 422, "non_finite"),
     ("inf_vertices", "m.obj", b"v inf 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", 422, "non_finite"),
     ("missing_vertex", "m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", 422, "bad_index"),
+    ("index_beyond_int64", "m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n", 422, "bad_index"),
     ("non_manifold", "m.obj", nonmanifold_obj(), 422, "non_manifold"),
     ("zero_faces", "m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", 422, "no_faces"),
     ("degenerate_only", "m.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", 422, "no_faces"),

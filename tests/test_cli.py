@@ -58,15 +58,24 @@ def test_gt_field_curvature_field_and_compare(torus_files):
 def test_errors_are_one_line_and_non_zero(torus_files, tmp_path):
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
-    for args in [
-        ("field", str(tmp_path / "missing.obj"), "-o", "x.json", "--method", "curvature"),
-        ("field", str(bad), "-o", "x.json", "--method", "curvature"),
-        ("compare-fields", str(tmp_path / "nope.json"), str(tmp_path / "nope.json")),
-        ("field", str(torus_files / "T.obj"), "-o", str(tmp_path / "x.json"), "--method", "learned", "--up", "0", "0", "0"),
+    huge = tmp_path / "huge.obj"
+    huge.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n")
+    T = str(torus_files / "T.obj")
+    for args, code in [
+        (("field", str(tmp_path / "missing.obj"), "-o", "x.json", "--method", "curvature"), "not_found"),
+        (("field", str(bad), "-o", "x.json", "--method", "curvature"), "bad_index"),
+        (("quad", str(huge), "-o", str(tmp_path / "q.obj"), "--method", "curvature"), "bad_index"),
+        (("compare-fields", str(tmp_path / "nope.json"), str(tmp_path / "nope.json")), "not_found"),
+        (("field", T, "-o", str(tmp_path / "x.json"), "--method", "learned", "--up", "0", "0", "0"), "invalid_parameter"),
+        (("field", T, "-o", str(tmp_path / "no" / "x.json"), "--method", "curvature"), "invalid_parameter"),
+        (("quad", T, "-o", str(tmp_path / "q.obj"), "--report", str(tmp_path / "no" / "r.json")), "invalid_parameter"),
+        (("quad", T, "-o", str(tmp_path / "q.obj"), "--field", str(tmp_path)), "not_found"),
+        (("quad", T, "-o", str(tmp_path / "q.obj"), "--method", "curvature", "--target-faces", "0"), "invalid_parameter"),
+        (("quad", T, "-o", str(tmp_path / "q.obj"), "--method", "curvature", "--time-limit", "nan"), "invalid_parameter"),
     ]:
         proc = run(*args, check=False)
-        assert proc.returncode != 0
-        assert len(proc.stderr.strip().splitlines()) == 1 and "error" in proc.stderr
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1 and f"error: [{code}]" in proc.stderr, (args, proc.stderr)
         assert "Traceback" not in proc.stderr
 
 

@@ -28,9 +28,14 @@ def test_open_grid_field_follows_the_boundary():
     assert np.minimum(err, 90 - err).max() < 1.0
 
 
-def test_bad_edge_length_is_refused():
-    with pytest.raises(MeshError):
-        curvature_field(validate(*torus(12, 6)), edge_length=-1.0)
+@pytest.mark.parametrize("edge_length", [-1.0, float("nan"), 1e300])
+def test_bad_edge_length_is_refused(edge_length):
+    mesh = validate(*torus(12, 6))
+    with pytest.raises(MeshError) as err:
+        curvature_field(mesh, edge_length=edge_length)
+    assert err.value.code == "invalid_parameter"
+    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    assert np.isfinite(curvature_field(mesh, edge_length=50 * diagonal).u).all()  # long, but within the limit
 
 
 def test_capsule_poles_are_split_into_valence_3_singularities():

@@ -36,6 +36,24 @@ def test_json_face_count_mismatch_is_named(field):
     assert err.value.code == "field_mismatch"
 
 
+@pytest.mark.parametrize("record", [{"vertex": 10**9, "index": 1}, {"vertex": 2**70, "index": 1}, {"vertex": -5, "index": 1},
+                                    {"vertex": 0, "index": float("nan")}, {"vertex": 0, "index": True}, {"index": 1}])
+def test_a_singularity_record_outside_the_mesh_or_not_finite_is_refused(field, record):
+    obj = field.to_json()
+    obj["singularities"] = [record]
+    with pytest.raises(MeshError, match="'singularities'") as err:
+        FrameField.from_json(obj, field.frames, num_vertices=24 * 12)
+    assert err.value.code == "invalid_field"
+    obj["singularities"] = [{"vertex": 24 * 12 - 1, "index": -0.25}]
+    assert FrameField.from_json(obj, field.frames, num_vertices=24 * 12).singularities == obj["singularities"]
+
+
+def test_a_folder_is_not_a_field_file(field, tmp_path):
+    with pytest.raises(MeshError, match="is a folder") as err:
+        load_json(tmp_path, field.frames)
+    assert err.value.code == "not_found"
+
+
 def test_world_vectors_are_tangent(field):
     assert np.allclose((field.u * field.frames.n).sum(1), 0, atol=1e-12)
 

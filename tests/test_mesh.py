@@ -45,6 +45,7 @@ def test_body_group_loads_from_path():
         (b"   \n", "ply", "empty_file"),
         (b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "obj", "no_faces"),
         (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "obj", "bad_index"),
+        (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n", "obj", "bad_index"),  # beyond int64
         (b"v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj", "non_finite"),
         (b"v 0 0 inf\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj", "non_finite"),
         (b"v 0 0 zero\n", "obj", "unparsable"),
@@ -58,6 +59,26 @@ def test_bad_input_gives_its_named_error(data, fmt, code):
         load(data, fmt)
     assert err.value.code == code
     assert err.value.detail.endswith(".")
+
+
+def test_a_byte_order_mark_does_not_hide_the_first_line():
+    V, F = sphere(2)
+    text = "".join(f"v {x} {y} {z}\n" for x, y, z in V) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F)
+    mesh = load("\ufeff".encode() + text.encode(), "obj")
+    assert mesh.num_faces == len(F) and len(mesh.vertices) == len(V)
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e9])
+def test_a_mesh_far_from_the_origin_is_judged_by_its_own_size(offset):
+    V, F = torus()
+    mesh = validate(V + offset, F)
+    assert mesh.num_faces == len(F) and len(mesh.vertices) == len(V)  # nothing merged, nothing dropped as degenerate
+
+
+def test_a_folder_is_not_a_mesh_file(tmp_path):
+    with pytest.raises(MeshError, match="is a folder") as err:
+        load(tmp_path)
+    assert err.value.code == "not_found"
 
 
 def test_non_manifold_edges_are_counted():

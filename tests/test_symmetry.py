@@ -126,6 +126,26 @@ def test_an_unknown_symmetry_is_an_invalid_parameter(blob):
     assert err.value.code == "invalid_parameter"
 
 
+@pytest.mark.parametrize("request_args", [{"target_faces": 0}, {"target_faces": -5}, {"target_faces": 2.5}, {"scale": 0.0},
+                                          {"scale": float("nan")}, {"time_limit": 0.0}, {"time_limit": float("nan")}])
+def test_sizes_and_limits_no_quad_mesh_can_meet_are_invalid_parameters(request_args):
+    with pytest.raises(MeshError) as err:
+        QuadRequest(**request_args)
+    assert err.value.code == "invalid_parameter"
+
+
+def test_a_given_fields_singularity_record_is_not_trusted_by_the_symmetric_layout(blob):
+    from core.fields.curvature import curvature_field
+    from core.fields.singularities import field_singularities
+
+    given = curvature_field(blob)
+    own = field_singularities(blob, given)
+    given.singularities = [{"vertex": 0, "index": 1.0}]  # a record that does not describe the field
+    out = run(blob, FieldRequest(), QuadRequest(target_faces=1500, symmetry="auto", quality=False), given_field=given)
+    assert out.report["symmetry"]["enforced"]
+    assert [r["vertex"] for r in out.field.singularities] == [r["vertex"] for r in own]
+
+
 def test_an_open_mesh_keeps_its_own_boundary_and_is_mirrored():
     V, F = mirror_blob()
     keep = V[F].mean(axis=1)[:, 1] > -1.0  # the bottom cut off: a boundary loop across the plane

@@ -45,7 +45,7 @@ def _cmd_quad(args) -> int:
     if not str(args.output).lower().endswith(".obj"):
         raise MeshError("invalid_parameter", "The output must be an .obj file (OBJ keeps quads).")
     mesh = load(args.input)
-    given = load_json(args.field, mesh.frames) if args.field else None
+    given = load_json(args.field, mesh.frames, len(mesh.vertices)) if args.field else None
     out = run(mesh, FieldRequest(args.method or "auto", args.checkpoint, up=args.up, forward=args.forward, cones=not args.no_cones),
               QuadRequest(args.scale, args.target_faces, args.time_limit, quality=False, symmetry=args.symmetry), given_field=given)
     write_obj(args.output, out.vertices, out.quads)

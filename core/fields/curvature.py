@@ -19,6 +19,8 @@ from core.linalg.cholesky import Factor
 from core.mesh import EdgeTopology, FaceFrames, MeshError, TriMesh
 from core.mesh.features import edge_directions, sharp_edges
 
+#: an edge length beyond this many bounding-box diagonals is refused (no quad is that long; the sizes overflow)
+MAX_EDGE_LENGTH_DIAGONALS = 100.0
 #: weight of following principal directions relative to smoothness, where anisotropy is high
 CURVATURE_WEIGHT = 1.0
 #: weight of following the boundary or crease tangent in faces along a boundary or crease
@@ -189,6 +191,10 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     """
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
+    diagonal = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
+    if edge_length is not None and edge_length > MAX_EDGE_LENGTH_DIAGONALS * diagonal:
+        raise MeshError("invalid_parameter", f"The edge length {edge_length:g} is more than {MAX_EDGE_LENGTH_DIAGONALS:g} times "
+                        f"the mesh's diagonal ({diagonal:.3g}); no quad of the mesh can be that long.")
     h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
     frames = mesh.frames
     target, confidence = principal_targets(mesh, frames)

@@ -9,6 +9,7 @@ sign (π-symmetry) and the pair is unordered.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -79,8 +80,9 @@ class FrameField:
         return obj
 
     @classmethod
-    def from_json(cls, obj: dict, frames: FaceFrames) -> FrameField:
-        """Read a field for the mesh whose frames are given; world vectors are authoritative.
+    def from_json(cls, obj: dict, frames: FaceFrames, num_vertices: int | None = None) -> FrameField:
+        """Read a field for the mesh whose frames (and, for the singularity records, vertex count) are given;
+        world vectors are authoritative.
 
         Every part is checked (types, counts, finite values, at most MAX_PARALLEL_SHARE parallel
         frames, singularity records), so a field from outside gets ``invalid_field`` or ``field_mismatch`` with a
@@ -104,7 +106,7 @@ class FrameField:
                 "field_mismatch",
                 f"The frame field has {len(u)} frames but the mesh has {len(frames)} faces.",
             )
-        result = cls.from_world(frames, u, v, _singularity_records(obj.get("singularities", [])))
+        result = cls.from_world(frames, u, v, _singularity_records(obj.get("singularities", []), num_vertices))
         parallel = result.parallel_frames()
         if len(parallel) > MAX_PARALLEL_SHARE * len(u):
             raise MeshError("invalid_field", f"{len(parallel)} of {len(u)} frames have u parallel to v or a zero-length vector "
@@ -135,14 +137,20 @@ def _vector_rows(value, key: str) -> np.ndarray:
     return rows
 
 
-def _singularity_records(value) -> list[dict]:
-    """The optional 'singularities' list: objects with an integer 'vertex' and a numeric 'index'."""
-    if not isinstance(value, list) or not all(
-        isinstance(r, dict) and isinstance(r.get("vertex"), int) and not isinstance(r.get("vertex"), bool)
-        and isinstance(r.get("index"), (int, float)) and not isinstance(r.get("index"), bool) for r in value
-    ):
-        raise MeshError("invalid_field", "The frame field's 'singularities' must be a list of objects with an integer "
-                                         "'vertex' and a numeric 'index'.")
+def _singularity_records(value, num_vertices: int | None) -> list[dict]:
+    """The optional 'singularities' list: objects with a 'vertex' id of the mesh (below ``num_vertices`` where
+    that is known) and a finite numeric 'index'."""
+    def valid(r) -> bool:
+        if not isinstance(r, dict):
+            return False
+        vertex, index = r.get("vertex"), r.get("index")
+        return (isinstance(vertex, int) and not isinstance(vertex, bool) and 0 <= vertex < (num_vertices or 2**63)
+                and isinstance(index, (int, float)) and not isinstance(index, bool) and math.isfinite(index))
+
+    if not isinstance(value, list) or not all(valid(r) for r in value):
+        mesh = f" (0 to {num_vertices - 1})" if num_vertices else ""
+        raise MeshError("invalid_field", "The frame field's 'singularities' must be a list of objects with a 'vertex' "
+                                         f"id of the mesh{mesh} and a finite numeric 'index'.")
     return value
 
 
@@ -166,11 +174,16 @@ def _read_json_file(path: str | Path):
         text = Path(path).read_bytes()
     except FileNotFoundError:
         raise MeshError("not_found", f"Field file '{path}' does not exist.") from None
+    except IsADirectoryError:
+        raise MeshError("not_found", f"'{path}' is a folder, not a field file.") from None
+    except OSError as exc:
+        raise MeshError("not_found", f"Field file '{path}' cannot be read: {exc.strerror}.") from None
     return parse_json_text(text, f"field file '{path}'")
 
 
-def load_json(path: str | Path, frames: FaceFrames) -> FrameField:
-    return FrameField.from_json(_read_json_file(path), frames)
+def load_json(path: str | Path, frames: FaceFrames, num_vertices: int | None = None) -> FrameField:
+    """The field file at ``path`` for the mesh with these face frames and vertex count (:meth:`FrameField.from_json`)."""
+    return FrameField.from_json(_read_json_file(path), frames, num_vertices)
 
 
 def read_world_vectors(path: str | Path) -> tuple[np.ndarray, np.ndarray]:

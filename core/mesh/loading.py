@@ -45,6 +45,8 @@ def load(
     """Read a mesh from a path, or from bytes plus a format name, and validate it."""
     if isinstance(source, (str, Path)):
         path = Path(source)
+        if path.is_dir():
+            raise MeshError("not_found", f"'{path}' is a folder, not a mesh file.")
         if not path.is_file():
             raise MeshError("not_found", f"Mesh file '{path}' does not exist.")
         file_type = detect_format(file_type or path.name)
@@ -93,7 +95,7 @@ def read_obj_polygons(
     """
     text = Path(source).read_bytes() if isinstance(source, (str, Path)) else source
     try:
-        lines = text.decode("utf-8", errors="strict").splitlines()
+        lines = text.decode("utf-8-sig", errors="strict").splitlines()  # -sig: a byte-order mark is not part of line 1
     except UnicodeDecodeError:
         raise MeshError("unparsable", "Could not parse the OBJ file: it is not text.") from None
     verts: list[list[float]] = []
@@ -129,7 +131,10 @@ def read_obj_polygons(
 def triangulate_polygons(polygons: list[list[int]], num_vertices: int) -> np.ndarray:
     """Fan-triangulate polygons; an index outside the vertex list is a MeshError."""
     tris = [(p[0], p[i], p[i + 1]) for p in polygons for i in range(1, len(p) - 1)]
-    faces = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    try:
+        faces = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    except OverflowError:  # an index beyond int64 is certainly not one of the file's vertices
+        faces = np.asarray([[min(max(i, -1), num_vertices) for i in t] for t in tris], dtype=np.int64).reshape(-1, 3)
     if faces.size and (faces.min() < 0 or faces.max() >= num_vertices):
         bad = int(((faces < 0) | (faces >= num_vertices)).any(axis=1).sum())
         raise MeshError(
@@ -169,9 +174,11 @@ def validate(
         raise MeshError("coordinates_out_of_range", f"Vertex coordinates reach {extent:.3g} in magnitude; lengths and areas "
                         f"overflow or underflow outside {1 / MAX_COORDINATE:.0e} to {MAX_COORDINATE:.0e}. Rescale the mesh.")
 
-    # merge exact duplicates (STL and some exporters split every corner)
-    extent = extent or 1.0
-    keys = np.round(vertices / (extent * 1e-9)).astype(np.int64)
+    # merge exact duplicates (STL and some exporters split every corner); tolerances are relative to the
+    # mesh's own size and position, so a small mesh far from the origin is judged like one at it
+    low = vertices.min(axis=0)
+    span = float((vertices.max(axis=0) - low).max()) or 1.0
+    keys = np.round((vertices - low) / (span * 1e-9)).astype(np.int64)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     report["merged_vertices"] = int(len(vertices) - len(first))
@@ -179,7 +186,7 @@ def validate(
 
     # faces that collapsed to an edge or point, and exact zero-area faces
     collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-    unit = vertices / extent  # areas relative to the mesh's size, so tiny and huge meshes are judged alike
+    unit = (vertices - low) / span  # areas relative to the mesh's size, so tiny and huge meshes are judged alike
     relative_area = face_frames(unit, faces).area
     scale = float(np.linalg.norm(unit.max(0) - unit.min(0)))
     degenerate = collapsed | (relative_area <= scale**2 * 1e-14)
