@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass, field
 from numbers import Real
 from pathlib import Path
 
@@ -111,6 +112,44 @@ def _variants(path: Path, k: int, tilt_deg: float, yaw_deg: float, random_rotati
     yield mesh, gu, gv, expert, {} if estimate_axes else {"up": (0.0, 1.0, 0.0), "forward": (0.0, 0.0, 1.0)}, None
 
 
+@dataclass
+class _Tally:
+    """What :func:`evaluate` gathers per method over the split's meshes."""
+
+    methods: tuple[str, ...]
+    pooled: dict[str, dict[str, list]] = field(init=False)
+    layouts: dict[str, list[dict]] = field(init=False)
+    seconds: dict[str, float] = field(init=False)
+    per_sample: list[dict] = field(default_factory=list)
+    #: the estimated up axis's angle to the true one, per randomly turned mesh
+    up_errors: list[float] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.pooled = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in self.methods}
+        self.layouts = {m: [] for m in self.methods}
+        self.seconds = {m: 0.0 for m in self.methods}
+
+    def summary(self) -> dict:
+        """Per method: the pooled errors' metrics, the field's seconds per mesh and the layout scores' means."""
+        summary = {m: summarize_errors({k: np.concatenate(v) for k, v in self.pooled[m].items()}) for m in self.methods}
+        for m in self.methods:
+            summary[m]["seconds_per_mesh"] = self.seconds[m] / len(self.per_sample)
+            scored = [s for s in self.layouts[m] if "error" not in s]
+            if self.layouts[m]:
+                summary[m]["layout"] = {"samples": len(scored), "failed": len(self.layouts[m]) - len(scored),
+                                        "mean": mean_json(scored) if scored else None}
+        return summary
+
+    def orientation(self) -> dict | None:
+        """The up-axis errors' statistics, None without random rotations."""
+        if not self.up_errors:
+            return None
+        errs = np.asarray(self.up_errors)
+        return {"estimates": len(errs), "up_mean_deg": float(errs.mean()), "up_median_deg": float(np.median(errs)),
+                "up_p98_deg": float(np.percentile(errs, 98)), "up_max_deg": float(errs.max()),
+                "up_within_10_deg": float((errs <= 10.0).mean())}
+
+
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
              yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True, random_rotations: int = 0,
@@ -131,42 +170,17 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     files = split_files(data, split)[:limit] if limit else split_files(data, split)
     if not files:
         raise FileNotFoundError(f"the '{split}' split of {data} has no samples")
-    methods = METHODS if baseline else METHODS[:1]
-    passes = SMOOTHING_PASSES if smoothing else 0
+    tally = _Tally(METHODS if baseline else METHODS[:1])
+    field_of = {"learned": lambda mesh, axes: learned_field(mesh, checkpoint, smoothing_passes=SMOOTHING_PASSES if smoothing else 0,
+                                                            cones=cones, **axes)}
     if baseline:
         from core.fields.curvature import curvature_field
-    pooled: dict[str, dict[str, list]] = {m: {"angle_deg": [], "rel_size": [], "abs_size": []} for m in methods}
-    layouts: dict[str, list[dict]] = {m: [] for m in methods}
-    seconds = {m: 0.0 for m in methods}
-    per_sample = []
-    up_errors: list[float] = []
+
+        field_of["curvature"] = lambda mesh, axes: curvature_field(mesh)
     for k, path in enumerate(files):
         for mesh, gu, gv, expert, axes, R in _variants(path, k, tilt_deg, yaw_deg, random_rotations, estimate_axes):
-            row = {"sample": path.name, "faces": mesh.num_faces}
-            for method in methods:
-                t = time.perf_counter()
-                ff = (learned_field(mesh, checkpoint, smoothing_passes=passes, cones=cones, **axes) if method == "learned"
-                      else curvature_field(mesh))
-                seconds[method] += time.perf_counter() - t
-                if method == "learned" and R is not None:
-                    up = np.asarray(ff.provenance["axes"]["up"])
-                    up_errors.append(float(np.degrees(np.arccos(np.clip(up @ R[:, 1] / np.linalg.norm(up), -1.0, 1.0)))))
-                    row["rotation"], row["up_error_deg"] = np.round(R, 6).tolist(), up_errors[-1]
-                err = matched_errors(ff.u, ff.v, gu, gv)
-                for name in pooled[method]:
-                    pooled[method][name].append(err[name])
-                row[method] = summarize_errors(err)
-                if layout and expert is not None:
-                    row[method]["layout"] = score_layout(mesh, ff, expert)
-                    layouts[method].append(row[method]["layout"])
-            per_sample.append(row)
-    summary = {m: summarize_errors({k: np.concatenate(v) for k, v in pooled[m].items()}) for m in methods}
-    for m in methods:
-        summary[m]["seconds_per_mesh"] = seconds[m] / len(per_sample)
-        scored = [s for s in layouts[m] if "error" not in s]
-        if layouts[m]:
-            summary[m]["layout"] = {"samples": len(scored), "failed": len(layouts[m]) - len(scored),
-                                    "mean": mean_json(scored) if scored else None}
+            tally.per_sample.append(_scored_sample(tally, field_of, path, mesh, gu, gv, expert if layout else None, axes, R))
+    summary = tally.summary()
     result = {
         "checkpoint": str(checkpoint),
         "checkpoint_manifest_sha256": meta.get("manifest_sha256"),
@@ -179,25 +193,45 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         "estimate_axes": estimate_axes,
         "smoothing": smoothing,
         "samples": len(files),
-        "faces": int(sum(r["faces"] for r in per_sample)),
+        "faces": int(sum(r["faces"] for r in tally.per_sample)),
         "subjects": sorted({_subject(p) for p in files}),
         "summary": summary,
-        "per_sample": per_sample,
+        "per_sample": tally.per_sample,
     }
-    if up_errors:
-        errs = np.asarray(up_errors)
-        result["orientation"] = {"estimates": len(errs), "up_mean_deg": float(errs.mean()), "up_median_deg": float(np.median(errs)),
-                                 "up_p98_deg": float(np.percentile(errs, 98)), "up_max_deg": float(errs.max()),
-                                 "up_within_10_deg": float((errs <= 10.0).mean())}
+    if tally.up_errors:
+        result["orientation"] = tally.orientation()
     if baseline:
         result["share_below_4_35_vs_baseline"] = summary["learned"]["pct_below_4_35"] / max(summary["curvature"]["pct_below_4_35"], 1e-9)
-    result["markdown"] = markdown_table(summary, len(per_sample), result["faces"], split, result.get("orientation"))
+    result["markdown"] = markdown_table(summary, len(tally.per_sample), result["faces"], split, result.get("orientation"))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(result, indent=2))
     (out / "metrics.md").write_text(result["markdown"] + "\n")
-    plot_cdf({m: np.concatenate(pooled[m]["angle_deg"]) for m in methods}, out / "angle_cdf.png")
+    plot_cdf({m: np.concatenate(tally.pooled[m]["angle_deg"]) for m in tally.methods}, out / "angle_cdf.png")
     return result
+
+
+def _scored_sample(tally: _Tally, field_of: dict, path: Path, mesh: TriMesh, gu: np.ndarray, gv: np.ndarray,
+                   expert: tuple[np.ndarray, np.ndarray] | None, axes: dict, R: np.ndarray | None) -> dict:
+    """One evaluated mesh's row: each method's field, its errors against the GT (also pooled in ``tally``), its
+    layout score where ``expert`` is given, and for a randomly turned mesh the estimated up axis's error."""
+    row = {"sample": path.name, "faces": mesh.num_faces}
+    for method in tally.methods:
+        t = time.perf_counter()
+        ff = field_of[method](mesh, axes)
+        tally.seconds[method] += time.perf_counter() - t
+        if method == "learned" and R is not None:
+            up = np.asarray(ff.provenance["axes"]["up"])
+            tally.up_errors.append(float(np.degrees(np.arccos(np.clip(up @ R[:, 1] / np.linalg.norm(up), -1.0, 1.0)))))
+            row["rotation"], row["up_error_deg"] = np.round(R, 6).tolist(), tally.up_errors[-1]
+        err = matched_errors(ff.u, ff.v, gu, gv)
+        for name in tally.pooled[method]:
+            tally.pooled[method][name].append(err[name])
+        row[method] = summarize_errors(err)
+        if expert is not None:
+            row[method]["layout"] = score_layout(mesh, ff, expert)
+            tally.layouts[method].append(row[method]["layout"])
+    return row
 
 
 def _subject(path: Path) -> str:
