@@ -16,12 +16,13 @@ import scipy.sparse as sp
 from core.fields import matching
 from core.fields.frame_field import FrameField
 from core.fields.frame_matrices import frame_matrices
+from core.linalg.cholesky import Factor
 from core.mesh import EdgeTopology, MeshError, TriMesh
 from core.mesh.features import MIN_CHAIN_EDGES, crease_chains, edge_directions
 from core.quadrangulate import energy, jacobian
 from core.quadrangulate.cutgraph import build_cut
 from core.quadrangulate.rounding import reduce_system, repair_flips, solve_perturbed, solve_rounded
-from core.quadrangulate.seamless import IsoLines, build_system
+from core.quadrangulate.seamless import IsoLines, SeamlessSystem, build_system
 
 #: fewer expected quads than this: the field's quads are larger than the mesh, refused before solving
 MIN_EXPECTED_QUADS = 0.25
@@ -77,6 +78,9 @@ class Parametrization:
 
 
 def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None, clock: StageClock | None = None) -> Parametrization:
+    """The seamless integer-grid map of ``mesh`` along ``ff``, stage by stage (each timed by ``clock``): target
+    frames snapped to boundaries and aligned creases and scaled (:func:`_target_frames`), matchings and
+    singularities, the cut graph, the seamless system and its energy, the rounded solve and the flip repairs."""
     clock = clock or StageClock(None)
     V, F = mesh.vertices, mesh.faces
     if ff.num_faces != len(F):
@@ -84,13 +88,60 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
     report: dict = {}
 
     clock.start("jacobian")
-    frames = mesh.frames
-    topo = mesh.topology
+    frames, topo = mesh.frames, mesh.topology
+    A, s, iso = _target_frames(mesh, ff, scale, target_faces, report)
+    clock.stop()
+
+    clock.start("matching")
+    m = matching.compute_matchings(V, frames, topo, A)
+    index4, residual = matching.vertex_indices(V, F, topo, A, m, mesh.boundary_vertices)
+    report["index_residual"] = residual
+    singular = index4 != 0
+    clock.stop()
+
+    clock.start("cut_graph")
+    cut = build_cut(len(V), len(F), topo.edges, m, singular, mesh.boundary_vertices)
+    report["cut_edges"] = int(cut.is_cut.sum())
+    report["cut_nodes"] = int(len(cut.nodes))
+    target = jacobian.combed_frames(A, cut.combing) * s
+    clock.stop()
+
+    clock.start("seamless_system")
+    system = build_system(mesh, m, cut, index4, np.linalg.inv(target), iso)
+    report.update(system.report)
+    energy_terms = _Energy.of(mesh, target, singular)
+    K, rhs = energy_terms.normal_equations(system, np.arange(len(F)), energy_terms.weight)
+    clock.stop()
+
+    clock.start("solve_and_round")
+    pins = {i: PIN_OFFSET[i % 2] for i, kind in enumerate(system.integer_kind) if kind == "pin"}
+    size_of = lambda z: 0.5 * float(np.abs(energy.signed_uv_areas(_corner_uv(system, z))).sum())
+    z, resolve, factor, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
+    report.update(rep)
+    flipped_faces = lambda zz: np.nonzero(energy.signed_uv_areas(_corner_uv(system, zz)) <= 0)[0]
+    report["flipped_after_rounding"] = int(len(flipped_faces(z)))
+    moves = lambda zz, faces: _unfolding_moves(system, F, zz, faces)
+    z, report["cone_moves"] = repair_flips(z, system.num_continuous, resolve, flipped_faces, system.cone_slots, moves)
+    clock.check()
+    uv = _corner_uv(system, z)
+    flips = energy.signed_uv_areas(uv) <= 0
+    report["flipped_before_stiffening"] = int(flips.sum())
+    uv, flips = _stiffen_flips(system, energy_terms, factor, K, rhs, rep["size_correction"], z, uv, flips, clock)
+    report["flipped_triangles"] = int(flips.sum())
+    clock.stop()
+    sing = np.nonzero(singular)[0]
+    return Parametrization(uv=uv, r_combed=cut.r_combed, edges=m.edge, singular=sing, index4=index4[sing], scale=s, report=report)
+
+
+def _target_frames(mesh: TriMesh, ff: FrameField, scale, target_faces, report: dict) -> tuple[np.ndarray, float, IsoLines]:
+    """(the per-face frame matrices A, snapped to the boundary and to the creases the field follows; the global
+    size multiplier; those iso-line edges), with the expected quad count in ``report`` (refused outside
+    MIN_EXPECTED_QUADS to MAX_EXPECTED_QUADS)."""
+    V, frames, topo = mesh.vertices, mesh.frames, mesh.topology
     A, counts = frame_matrices(frames.to_local(ff.u), frames.to_local(ff.v))
     report.update(counts)
     ef = topo.edge_faces
     bnd_edges = np.nonzero((ef < 0).any(axis=1))[0]
-    boundary_vertex = mesh.boundary_vertices
     creases = aligned_creases(V, topo, frames, A)
     report["aligned_crease_edges"] = int(len(creases))
     iso_edges = np.concatenate([bnd_edges, creases])
@@ -115,69 +166,56 @@ def parametrize(mesh: TriMesh, ff: FrameField, *, scale=None, target_faces=None,
             f"The field asks for about {report['expected_quads']:.3g} quads on this mesh (limit {MAX_EXPECTED_QUADS:.0e}). "
             "Use a larger scale or fewer target faces.",
         )
-    clock.stop()
+    return A, s, IsoLines(edges=iso_edges, faces=iso_faces, dirs=iso_dirs)
 
-    clock.start("matching")
-    m = matching.compute_matchings(V, frames, topo, A)
-    index4, residual = matching.vertex_indices(V, F, topo, A, m, boundary_vertex)
-    report["index_residual"] = residual
-    singular = index4 != 0
-    clock.stop()
 
-    clock.start("cut_graph")
-    cut = build_cut(len(V), len(F), topo.edges, m, singular, boundary_vertex)
-    report["cut_edges"] = int(cut.is_cut.sum())
-    report["cut_nodes"] = int(len(cut.nodes))
-    target = jacobian.combed_frames(A, cut.combing) * s
-    jac = np.linalg.inv(target)
-    clock.stop()
+@dataclass
+class _Energy:
+    """The per-face parts of the map's energy (energy.wedge_normal_equations): the faces' basis gradients
+    and areas, target Jacobians' inverses, alignment weights, and the per-face weights the flip repair raises."""
 
-    clock.start("seamless_system")
-    system = build_system(mesh, m, cut, index4, jac, IsoLines(edges=iso_edges, faces=iso_faces, dirs=iso_dirs))
-    report.update(system.report)
-    P = energy.local_corners(V, F, frames.x, frames.y)
-    grads, area = energy.basis_gradients(P)
-    weight = np.ones(len(F))
-    align = alignment_weights(F, singular)
-    n_wedges = int(system.S.shape[0] // 2)
-    K, rhs = reduce_system(system.S, *energy.wedge_normal_equations(grads, area, system.wedge_of_corner, n_wedges, target, weight, align))
-    clock.stop()
+    grads: np.ndarray
+    area: np.ndarray
+    target: np.ndarray
+    align: np.ndarray
+    weight: np.ndarray
 
-    clock.start("solve_and_round")
-    pins = {i: PIN_OFFSET[i % 2] for i, kind in enumerate(system.integer_kind) if kind == "pin"}
-    size_of = lambda z: 0.5 * float(np.abs(energy.signed_uv_areas(_corner_uv(system, z))).sum())
-    z, resolve, factor, rep = solve_rounded(K, rhs, system.num_continuous, pins, clock.check, size_of, report["expected_quads"])
-    report.update(rep)
-    flipped_faces = lambda zz: np.nonzero(energy.signed_uv_areas(_corner_uv(system, zz)) <= 0)[0]
-    report["flipped_after_rounding"] = int(len(flipped_faces(z)))
-    moves = lambda zz, faces: _unfolding_moves(system, F, zz, faces)
-    z, report["cone_moves"] = repair_flips(z, system.num_continuous, resolve, flipped_faces, system.cone_slots, moves)
-    clock.check()
-    uv = _corner_uv(system, z)
-    flips = energy.signed_uv_areas(uv) <= 0
-    report["flipped_before_stiffening"] = int(flips.sum())
+    @classmethod
+    def of(cls, mesh: TriMesh, target: np.ndarray, singular: np.ndarray) -> _Energy:
+        P = energy.local_corners(mesh.vertices, mesh.faces, mesh.frames.x, mesh.frames.y)
+        grads, area = energy.basis_gradients(P)
+        return cls(grads, area, target, alignment_weights(mesh.faces, singular), np.ones(len(mesh.faces)))
+
+    def normal_equations(self, system: SeamlessSystem, faces: np.ndarray, weight: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+        """The reduced system's matrix and right-hand side of the energy of ``faces`` weighted by ``weight``."""
+        n_wedges = int(system.S.shape[0] // 2)
+        return reduce_system(system.S, *energy.wedge_normal_equations(
+            self.grads[faces], self.area[faces], system.wedge_of_corner[faces], n_wedges, self.target[faces], weight,
+            self.align[faces]))
+
+
+def _stiffen_flips(system: SeamlessSystem, terms: _Energy, factor: Factor, K: sp.csr_matrix, rhs: np.ndarray, size_correction: float, z: np.ndarray,
+                   uv: np.ndarray, flips: np.ndarray, clock: StageClock) -> tuple[np.ndarray, np.ndarray]:
+    """(uv, flipped faces) after up to FLIP_ROUNDS re-solves with the flipped faces' weights raised FLIP_WEIGHT
+    times, each an exact low-rank update of ``factor``; they stop when a round lowers the flips no further."""
     stiffened = sp.csr_matrix(K.shape)
     for _ in range(FLIP_ROUNDS):
         if not flips.any():
             break
         fl = np.nonzero(flips)[0]
-        extra = (FLIP_WEIGHT - 1.0) * weight[fl]
-        weight[fl] *= FLIP_WEIGHT
-        normal = energy.wedge_normal_equations(grads[fl], area[fl], system.wedge_of_corner[fl], n_wedges, target[fl], extra, align[fl])
-        dK, drhs = reduce_system(system.S, *normal)
+        extra = (FLIP_WEIGHT - 1.0) * terms.weight[fl]
+        terms.weight[fl] *= FLIP_WEIGHT
+        dK, drhs = terms.normal_equations(system, fl, extra)
         stiffened, rhs = (stiffened + dK).tocsr(), rhs + drhs
         # the same size correction as the rounded solution (it is linear in the right-hand side)
-        z2 = solve_perturbed(factor, K, stiffened, rhs * rep["size_correction"], system.num_continuous, z[system.num_continuous :])
+        z2 = solve_perturbed(factor, K, stiffened, rhs * size_correction, system.num_continuous, z[system.num_continuous :])
         uv2 = _corner_uv(system, z2)
         flips2 = energy.signed_uv_areas(uv2) <= 0
         if flips2.sum() >= flips.sum():
             break
         z, uv, flips = z2, uv2, flips2
         clock.check()
-    report["flipped_triangles"] = int(flips.sum())
-    clock.stop()
-    sing = np.nonzero(singular)[0]
-    return Parametrization(uv=uv, r_combed=cut.r_combed, edges=m.edge, singular=sing, index4=index4[sing], scale=s, report=report)
+    return uv, flips
 
 
 def aligned_creases(V: np.ndarray, topo: EdgeTopology, frames, A: np.ndarray) -> np.ndarray:
