@@ -159,6 +159,33 @@ def validate(
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     report: dict = {"input_vertices": int(len(vertices)), "input_faces": int(len(faces))}
+    _check_soup(vertices, faces, max_faces)
+    # tolerances are relative to the mesh's own size and position, so a small mesh far from the origin is
+    # judged like one at it
+    low = vertices.min(axis=0)
+    span = float((vertices.max(axis=0) - low).max()) or 1.0
+    vertices, faces = _merge_duplicate_vertices(vertices, faces, low, span, report)
+    faces = _drop_degenerate_faces((vertices - low) / span, faces, report)
+    faces = _drop_duplicate_faces(faces, report)
+    nonmanifold = int((edge_face_counts(faces) > 2).sum())
+    if nonmanifold:
+        raise MeshError(
+            "non_manifold",
+            f"The mesh has {nonmanifold} non-manifold edge(s) shared by more than two faces.",
+        )
+    vertices, faces = _drop_unreferenced_vertices(vertices, faces, report)
+    faces, flipped = _orient_consistently(faces)
+    if flipped < 0:
+        raise MeshError("non_orientable", "The mesh is not orientable (e.g. a Möbius strip).")
+    report["reoriented_faces"] = flipped
+    report["vertices"] = int(len(vertices))
+    report["faces"] = int(len(faces))
+    return TriMesh(vertices=vertices, faces=faces, report=report)
+
+
+def _check_soup(vertices: np.ndarray, faces: np.ndarray, max_faces: int | None) -> None:
+    """Refuse what no repair can use: no faces, too many, indices outside the vertices, coordinates that are not
+    finite or whose lengths and areas overflow."""
     if len(faces) == 0:
         raise MeshError("no_faces", "The mesh has no faces (a point cloud or an empty mesh cannot be quadrangulated).")
     if max_faces is not None and len(faces) > max_faces:
@@ -174,19 +201,20 @@ def validate(
         raise MeshError("coordinates_out_of_range", f"Vertex coordinates reach {extent:.3g} in magnitude; lengths and areas "
                         f"overflow or underflow outside {1 / MAX_COORDINATE:.0e} to {MAX_COORDINATE:.0e}. Rescale the mesh.")
 
-    # merge exact duplicates (STL and some exporters split every corner); tolerances are relative to the
-    # mesh's own size and position, so a small mesh far from the origin is judged like one at it
-    low = vertices.min(axis=0)
-    span = float((vertices.max(axis=0) - low).max()) or 1.0
+
+def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray, low: np.ndarray, span: float,
+                              report: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices equal to within 1e-9 of the mesh's size merged (STL and some exporters split every corner)."""
     keys = np.round((vertices - low) / (span * 1e-9)).astype(np.int64)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
     report["merged_vertices"] = int(len(vertices) - len(first))
-    vertices, faces = vertices[first], inverse[faces]
+    return vertices[first], inverse.reshape(-1)[faces]
 
-    # faces that collapsed to an edge or point, and exact zero-area faces
+
+def _drop_degenerate_faces(unit: np.ndarray, faces: np.ndarray, report: dict) -> np.ndarray:
+    """Faces that collapsed to an edge or a point, or have zero area, dropped where they are few; ``unit``: the
+    vertices in units of the mesh's size, so tiny and huge meshes are judged alike."""
     collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-    unit = (vertices - low) / span  # areas relative to the mesh's size, so tiny and huge meshes are judged alike
     relative_area = face_frames(unit, faces).area
     scale = float(np.linalg.norm(unit.max(0) - unit.min(0)))
     degenerate = collapsed | (relative_area <= scale**2 * 1e-14)
@@ -201,33 +229,23 @@ def validate(
     report["removed_degenerate_faces"] = n_deg
     if len(faces) == 0:
         raise MeshError("no_faces", "The mesh has no faces with non-zero area.")
+    return faces
 
-    # duplicate faces (same three vertices) make edges non-manifold; drop exact repeats
-    sorted_faces = np.sort(faces, axis=1)
-    _, keep = np.unique(sorted_faces, axis=0, return_index=True)
+
+def _drop_duplicate_faces(faces: np.ndarray, report: dict) -> np.ndarray:
+    """Exact repeats of a face (the same three vertices) dropped: they make edges non-manifold."""
+    _, keep = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
     report["removed_duplicate_faces"] = int(len(faces) - len(keep))
-    faces = faces[np.sort(keep)]
+    return faces[np.sort(keep)]
 
-    nonmanifold = int((edge_face_counts(faces) > 2).sum())
-    if nonmanifold:
-        raise MeshError(
-            "non_manifold",
-            f"The mesh has {nonmanifold} non-manifold edge(s) shared by more than two faces.",
-        )
 
+def _drop_unreferenced_vertices(vertices: np.ndarray, faces: np.ndarray, report: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices no face uses dropped, the faces renumbered."""
     used = np.unique(faces)
     report["removed_unreferenced_vertices"] = int(len(vertices) - len(used))
     remap = np.full(len(vertices), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    vertices, faces = vertices[used], remap[faces]
-
-    faces, flipped = _orient_consistently(faces)
-    if flipped < 0:
-        raise MeshError("non_orientable", "The mesh is not orientable (e.g. a Möbius strip).")
-    report["reoriented_faces"] = flipped
-    report["vertices"] = int(len(vertices))
-    report["faces"] = int(len(faces))
-    return TriMesh(vertices=vertices, faces=faces, report=report)
+    return vertices[used], remap[faces]
 
 
 def _orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, int]:
