@@ -95,9 +95,19 @@ def solve_rounded(
         lam = _size_correction(size_of(np.concatenate([y0 - factor.solve(Kyw @ wc), wc])), target_size)
         report["size_correction"] = lam
         by, y0, g = by * lam, y0 * lam, g * lam
+    w, rounds = greedy_rounding(schur, g, preset or {}, check_time)
+    report["rounding_rounds"] = rounds
+    return resolve(w), resolve, factor, report
+
+
+def greedy_rounding(schur: np.ndarray, g: np.ndarray, preset: dict[int, float], check_time) -> tuple[np.ndarray, int]:
+    """(integer values w of the unknowns whose energy is ½ wᵀ·schur·w − gᵀw, the rounds taken): the ``preset``
+    ones fixed first; then, each round, the free ones solved for with the fixed ones held, and the
+    BATCH_FRACTION of them nearest an integer rounded and fixed."""
+    n_w = len(g)
     w = np.zeros(n_w)
     free = np.ones(n_w, dtype=bool)
-    for idx, value in (preset or {}).items():
+    for idx, value in preset.items():
         w[idx] = value
         free[idx] = False
     rounds = 0
@@ -113,8 +123,7 @@ def solve_rounded(
         free[F[take]] = False
         rounds += 1
         check_time()
-    report["rounding_rounds"] = rounds
-    return resolve(w), resolve, factor, report
+    return w, rounds
 
 
 def repair_flips(
