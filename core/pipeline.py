@@ -120,8 +120,14 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     if fallback:
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback})
     auto = request.method == "auto"
-    raw = raw_prediction(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones,
-                         self_check=auto)
+    try:
+        raw = raw_prediction(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones,
+                             self_check=auto)
+    except MeshError as exc:
+        if not auto or exc.code != "resample_failed":
+            raise
+        return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": f"{exc.detail} The network's resolution "
+                                          "cannot be reached on this mesh, so the curvature field was used."})
     fallback = _unsure_network(raw.self_disagreement_deg) if auto else None
     if fallback:  # decided before the prediction is smoothed, carried to the input's faces and given its cones
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback,

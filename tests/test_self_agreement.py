@@ -63,3 +63,19 @@ def test_the_fallback_sentence_names_the_numbers_in_plain_ascii():
     sentence = _unsure_network(3.5)
     assert "3.50 degrees" in sentence and f"above {MAX_SELF_DISAGREEMENT_DEG:g}" in sentence
     sentence.encode("ascii")  # it also travels as the X-Quadfield-Fallback header
+
+
+def test_auto_uses_curvature_where_the_network_resolution_cannot_be_reached():
+    from meshes import sphere
+
+    from core.mesh import MeshError
+    from core.pipeline import FieldRequest, compute_field
+
+    V, F = sphere(2)
+    needle = validate(V * [1e4, 1.0, 1.0], F)
+    auto = compute_field(needle, FieldRequest("auto"), singularities=False)
+    assert auto.provenance["method"] == "curvature" and "needle" in auto.provenance["fallback"]
+    auto.provenance["fallback"].encode("ascii")
+    with pytest.raises(MeshError) as err:
+        compute_field(needle, FieldRequest("learned"), singularities=False)
+    assert err.value.code == "resample_failed"

@@ -73,6 +73,8 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
 
     try:
         V, F = isotropic_remesh(mesh.vertices, mesh.faces, target_faces)
+    except MeshError:  # a mesh the remesher is not run on, with its reason
+        raise
     except Exception:  # the remesher's failures are C++ errors of many kinds, named by its internals
         raise MeshError("resample_failed", f"Could not resample the mesh to the network's {target_faces} faces; "
                         "use method=curvature for this mesh.") from None

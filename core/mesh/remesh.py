@@ -7,14 +7,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.errors import MeshError
 from core.mesh.trimesh import edge_face_counts, face_frames
 
 #: edges longer than this many target edge lengths are bisected before remeshing
 LONG_EDGE = 8.0
+#: ... unless the bisection would make more faces than this (a needle, a mesh stretched far along one axis):
+#: then the mesh is refused rather than remeshed for minutes in gigabytes
+MAX_SPLIT_FACES = 2_000_000
 
 
 def _longest_edge(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.linalg.norm(vertices[faces] - vertices[np.roll(faces, -1, axis=1)], axis=2).max())
+
+
+def split_face_count(vertices: np.ndarray, faces: np.ndarray, max_edge: float) -> float:
+    """Faces after splitting every face into four until its edges are at most ``max_edge`` (each split halves them)."""
+    longest = np.linalg.norm(vertices[faces] - vertices[np.roll(faces, -1, axis=1)], axis=2).max(axis=1)
+    splits = np.ceil(np.log2(np.maximum(longest / max_edge, 1.0)))
+    return float(np.sum(4.0 ** np.minimum(splits, 30)))
 
 
 def edge_length_for_faces(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> float:
@@ -81,6 +92,11 @@ def _remesh(v: np.ndarray, f: np.ndarray, target_faces: int, iterations: int, sp
 
     h = edge_length_for_faces(v, f, target_faces)
     if split_long_edges and _longest_edge(v, f) > LONG_EDGE * h:
+        split = split_face_count(v, f, 2.0 * h)
+        if split > MAX_SPLIT_FACES:
+            raise MeshError("resample_failed", f"The mesh's longest triangle edges are {_longest_edge(v, f) / h:.0f} times the "
+                            f"edge length of {target_faces} faces on its area; resampling it would take about {split:.2g} "
+                            "faces (a needle or a shape stretched far along one axis).")
         v, f = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * h, max_iter=12)
         v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
     u, g = gpytoolbox.remesh_botsch(v, f.astype(np.int32), iterations, h, True)
