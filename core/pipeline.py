@@ -241,12 +241,16 @@ def find_symmetry(mesh: TriMesh, mode: str) -> SymmetryOutcome:
         raise MeshError("invalid_parameter", f"Unknown symmetry '{mode}'; use one of {', '.join(SYMMETRY_MODES)}.")
     if mode == "none":
         return SymmetryOutcome(mode, reason="not asked for")
-    from core.mesh.mirror_plane import find_mirror_plane
+    from core.mesh.mirror_plane import find_mirror_plane, unmirrored_pieces
 
     fit = find_mirror_plane(mesh, mode)
     if fit.plane is None:
         return SymmetryOutcome(mode, None, fit.residual, f"no symmetry: the best mirror plane leaves a residual of "
                                                          f"{fit.residual:.4f} RMS radii, above {SYMMETRY_RESIDUAL}")
+    missing = unmirrored_pieces(mesh, fit.plane)
+    if missing:
+        return SymmetryOutcome(mode, None, fit.residual, f"no symmetry: {missing} of the mesh's pieces have no mirror image "
+                                                         "across the best plane, and a mirrored layout would lose them")
     return SymmetryOutcome(mode, fit.plane, fit.residual)
 
 

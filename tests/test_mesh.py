@@ -61,6 +61,40 @@ def test_bad_input_gives_its_named_error(data, fmt, code):
     assert err.value.detail.endswith(".")
 
 
+def _polygon_obj(points: np.ndarray, corners: list[int]) -> bytes:
+    return ("".join(f"v {x} {y} {z}\n" for x, y, z in points) + "f " + " ".join(str(i + 1) for i in corners) + "\n").encode()
+
+
+def _shoelace(points: np.ndarray) -> float:
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+
+
+@pytest.mark.parametrize("shape", ["star", "L from a reflex corner", "L", "square"])
+def test_a_polygon_becomes_triangles_that_cover_it_once(shape):
+    if shape == "star":
+        angle = np.arange(16) * np.pi / 8
+        radius = np.where(np.arange(16) % 2 == 0, 1.0, 0.3)
+        points = np.stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(16)], axis=1)
+        corners = list(range(16))
+    elif shape.startswith("L"):
+        points = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]], float)
+        corners = [1, 2, 3, 4, 5, 0] if "reflex" in shape else list(range(6))  # a fan from (2, 0) folds
+    else:
+        points, corners = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float), [0, 1, 2, 3]
+    mesh = load(_polygon_obj(points, corners), "obj")
+    assert mesh.num_faces == len(corners) - 2
+    assert (mesh.frames.n[:, 2] > 0).all()  # every triangle faces the polygon's way: none folded over
+    assert mesh.frames.area.sum() == pytest.approx(_shoelace(points[corners]))  # and together they cover it once
+
+
+def test_a_convex_polygon_keeps_its_fan(tmp_path):
+    from core.mesh.polygon_triangles import polygon_triangles
+
+    points = np.array([[0, 0, 0], [1, 0, 0.1], [1.2, 1, 0], [0.1, 1.1, 0.1], [-0.3, 0.5, 0]], float)
+    np.testing.assert_array_equal(polygon_triangles([[0, 1, 2, 3, 4]], points), [[0, 1, 2], [0, 2, 3], [0, 3, 4]])
+
+
 def test_a_byte_order_mark_does_not_hide_the_first_line():
     V, F = sphere(2)
     text = "".join(f"v {x} {y} {z}\n" for x, y, z in V) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F)

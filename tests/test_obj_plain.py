@@ -12,7 +12,7 @@ from core.mesh.quadmesh import obj_text
 
 def _general(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     vertices, polygons, _ = read_obj_polygons(data)
-    return vertices, triangulate_polygons(polygons, len(vertices))
+    return vertices, triangulate_polygons(polygons, vertices)
 
 
 @pytest.mark.parametrize("text", [

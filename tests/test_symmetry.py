@@ -120,6 +120,23 @@ def test_no_symmetry_found_gives_the_same_quads_as_none(lopsided):
     assert np.array_equal(auto.vertices, none.vertices) and np.array_equal(auto.quads, none.quads)
 
 
+@pytest.mark.parametrize("mirrored", [True, False])
+def test_a_symmetric_layout_is_used_only_where_every_piece_has_its_mirror_image(mirrored):
+    from meshes import sphere
+
+    from core.pipeline import find_symmetry
+
+    V, F = mirror_blob()
+    S, G = sphere(2)
+    eyes = [(S * 0.05 + [x, 1.2, 0.7], G + len(V) + k * len(S)) for k, x in enumerate([0.25, -0.25 if mirrored else 0.1])]
+    mesh = TriMesh(np.vstack([V] + [e[0] for e in eyes]), np.vstack([F] + [e[1] for e in eyes]))
+    outcome = find_symmetry(mesh, "auto")
+    if mirrored:
+        assert outcome.plane is not None, outcome.reason
+    else:  # the eyes weigh too little in the plane's residual to spoil it, but one of them has no mirror image
+        assert outcome.plane is None and "pieces have no mirror image" in outcome.reason
+
+
 def test_an_unknown_symmetry_is_an_invalid_parameter(blob):
     with pytest.raises(MeshError) as err:
         run(blob, FieldRequest("curvature"), QuadRequest(symmetry="mirror"))

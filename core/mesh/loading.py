@@ -12,6 +12,7 @@ import numpy as np
 
 from core.errors import MeshError
 from core.mesh.obj_plain import plain_triangles
+from core.mesh.polygon_triangles import polygon_triangles
 from core.mesh.sniff import sniff
 from core.mesh.trimesh import TriMesh, edge_face_counts, face_frames, unique_pairs
 
@@ -82,7 +83,7 @@ def _parse_obj(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     if plain is not None:
         return plain
     vertices, polygons, _ = read_obj_polygons(data)
-    return vertices, triangulate_polygons(polygons, len(vertices))
+    return vertices, triangulate_polygons(polygons, vertices)
 
 
 def read_obj_polygons(
@@ -128,20 +129,14 @@ def read_obj_polygons(
     return np.asarray(verts, dtype=np.float64).reshape(-1, 3), polys, poly_groups
 
 
-def triangulate_polygons(polygons: list[list[int]], num_vertices: int) -> np.ndarray:
-    """Fan-triangulate polygons; an index outside the vertex list is a MeshError."""
-    tris = [(p[0], p[i], p[i + 1]) for p in polygons for i in range(1, len(p) - 1)]
-    try:
-        faces = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
-    except OverflowError:  # an index beyond int64 is certainly not one of the file's vertices
-        faces = np.asarray([[min(max(i, -1), num_vertices) for i in t] for t in tris], dtype=np.int64).reshape(-1, 3)
-    if faces.size and (faces.min() < 0 or faces.max() >= num_vertices):
-        bad = int(((faces < 0) | (faces >= num_vertices)).any(axis=1).sum())
-        raise MeshError(
-            "bad_index",
-            f"{bad} face(s) reference vertices that do not exist (the file has {num_vertices} vertices).",
-        )
-    return faces
+def triangulate_polygons(polygons: list[list[int]], vertices: np.ndarray) -> np.ndarray:
+    """Triangles of the polygons (:func:`core.mesh.polygon_triangles.polygon_triangles`: a fan where convex, ear
+    clipping where concave); an index outside the vertex list is a MeshError."""
+    n = len(vertices)
+    bad = sum(1 for p in polygons if min(p) < 0 or max(p) >= n)  # Python ints: an index beyond int64 is counted too
+    if bad:
+        raise MeshError("bad_index", f"{bad} face(s) reference vertices that do not exist (the file has {n} vertices).")
+    return polygon_triangles(polygons, vertices)
 
 
 def validate(

@@ -26,6 +26,8 @@ from core.mesh.trimesh import TriMesh
 SYMMETRY_RESIDUAL = 0.004
 #: the values of ``--symmetry``: find the plane, a coordinate axis as the plane's normal, or none
 SYMMETRY_MODES = ("auto", "x", "y", "z", "none")
+#: a piece's reflection counts as found when its vertices lie within this many of its median edge lengths of the mesh's
+PIECE_MIRROR_EDGES = 2.0
 #: samples reflected, and the denser samples their reflections are matched to
 PROBE_SAMPLES = 2048
 TARGET_SAMPLES = 16384
@@ -162,3 +164,27 @@ def find_mirror_plane(mesh: TriMesh, axis: str = "auto") -> PlaneFit:
     starts = [_fit_from(surface, through_centroid(n), False, START_ITERATIONS) for n in _starting_normals(surface)]
     plane, residual = _fit_from(surface, min(starts, key=lambda fit: fit[1])[0], False, ICP_ITERATIONS)
     return PlaneFit(plane, residual, residual <= SYMMETRY_RESIDUAL)
+
+
+def unmirrored_pieces(mesh: TriMesh, plane: MirrorPlane) -> int:
+    """How many of the mesh's pieces (vertex-connected) have no mirror image in it: reflected, half or more of
+    their vertices lie farther than :data:`PIECE_MIRROR_EDGES` of their own median edge lengths from every
+    vertex of the mesh. The plane's residual is an area mean, so a piece too small to weigh in it (a small
+    part beside a large one) is checked here: a symmetric layout keeps one half and would lose it."""
+    from scipy.spatial import cKDTree
+
+    from core.mesh.quadmesh import face_components
+
+    count, label = face_components(mesh.faces, len(mesh.vertices))
+    if count <= 1:
+        return 0
+    distance = cKDTree(mesh.vertices).query(plane.reflect(mesh.vertices))[0]
+    edges = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    edge_length = np.linalg.norm(mesh.vertices[edges[:, 0]] - mesh.vertices[edges[:, 1]], axis=1)
+    vertex_piece = np.empty(len(mesh.vertices), np.int64)
+    vertex_piece[mesh.faces.ravel()] = np.repeat(label, 3)
+    missing = 0
+    for piece in range(count):
+        scale = float(np.median(edge_length[np.repeat(label, 3) == piece]))
+        missing += int(np.median(distance[vertex_piece == piece]) > PIECE_MIRROR_EDGES * scale)
+    return missing
