@@ -17,8 +17,9 @@ log = logging.getLogger("quadfield.service")
 ERROR_CODES: dict[str, tuple[int, str]] = {
     # the request
     "bad_request": (400, "the request body could not be read (e.g. a broken multipart form)"),
-    "invalid_request": (422, "a parameter or form part is missing, repeated, unknown or of the wrong type"),
-    "invalid_parameter": (422, "a parameter's value is out of range or contradicts another (scale, format, up/forward)"),
+    "invalid_request": (422, "a parameter or form part is missing, repeated or of the wrong type, or a form part is unknown"),
+    "invalid_parameter": (422, "a parameter's value is out of range or contradicts another (scale, format, up/forward), "
+                               "or the route takes no such query parameter"),
     "target_faces_too_large": (422, "target_faces is above the server's max_target_faces"),
     "unauthorized": (401, "API keys are on and the request has no valid key"),
     "not_found": (404, "no such route"),

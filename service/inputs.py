@@ -74,10 +74,14 @@ def _query_names(dependant) -> set[str]:
 
 
 def known_query(request: Request) -> None:
-    """FastAPI dependency: a query parameter the route does not declare is an error, not silently ignored."""
+    """FastAPI dependency: a query parameter the route does not declare is an error, not silently ignored, and so
+    is one given twice (which of the two would count is not for the server to guess)."""
     route = request.scope.get("route")
     if route is None or not hasattr(route, "dependant"):
         return
+    repeated = sorted(k for k in set(request.query_params.keys()) if len(request.query_params.getlist(k)) > 1)
+    if repeated:
+        raise ApiError(422, "invalid_request", f"The query parameter '{repeated[0][:40]}' is given more than once.")
     known = _query_names(route.dependant)
     unknown = sorted(set(request.query_params.keys()) - known)
     if unknown:

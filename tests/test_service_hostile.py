@@ -89,6 +89,13 @@ def test_unknown_query_parameters_are_refused_not_ignored(client, query):
     assert query.split("=")[0] in detail
 
 
+@pytest.mark.parametrize("endpoint", ["/v1/quadmesh", "/v1/fields", "/v1/jobs"])
+def test_a_query_parameter_given_twice_is_refused(client, endpoint):
+    r = client.post(f"{endpoint}?method=curvature&method=learned", files={"file": ("t.obj", small_torus())})
+    detail = assert_refused(client, r, 422, "invalid_request")
+    assert "'method'" in detail
+
+
 def test_the_job_result_takes_the_output_format(client):
     job = wait_for_job(client.get, client.post("/v1/jobs?method=curvature", files={"file": ("t.obj", small_torus())}).json()["id"])
     assert job["status"] == "succeeded"
