@@ -203,19 +203,7 @@ def run(
     symmetry = find_symmetry(mesh, quad_request.symmetry)
     timings["symmetry"] = time.perf_counter() - t
     t = stage("field")
-    averaged = symmetry.plane is not None and given_field is None
-    # a field to be mirror-averaged keeps the network's own cones: the cone head's are not placed in mirror pairs
-    request = replace(field_request, cones=False) if averaged else field_request
-    ff = given_field if given_field is not None else compute_field(mesh, request, singularities=not averaged)
-    if given_field is not None and symmetry.plane is not None:
-        # the symmetric layout moves the field's cones near the plane: find them in the frames, not in the upload's record
-        from core.fields.singularities import field_singularities
-
-        ff = replace(ff, singularities=field_singularities(mesh, ff))
-    if averaged:
-        ff = mirrored_field(mesh, ff, symmetry.plane)
-        if "cones" in ff.provenance:
-            ff.provenance["cones"] = {"placed": False, "reason": "the field is mirror-averaged for a symmetric quad mesh"}
+    ff = _field_for_layout(mesh, field_request, given_field, symmetry)
     timings["field"] = time.perf_counter() - t
 
     t = stage("quadrangulate")
@@ -233,6 +221,25 @@ def run(
         quality["symmetry"] = symmetry_report(vertices, quads, symmetry.plane, symmetry.residual)
         timings["quality"] = time.perf_counter() - t
     return PipelineOutput(ff, vertices, quads, res.report, quality, timings)
+
+
+def _field_for_layout(mesh: TriMesh, request: FieldRequest, given: FrameField | None, symmetry: SymmetryOutcome) -> FrameField:
+    """The field the quad mesh follows: the given one or the requested one, mirror-averaged where a plane is enforced
+    and the field is computed here."""
+    if given is not None:
+        if symmetry.plane is None:
+            return given
+        # the symmetric layout moves the field's cones near the plane: find them in the frames, not in the upload's record
+        from core.fields.singularities import field_singularities
+
+        return replace(given, singularities=field_singularities(mesh, given))
+    if symmetry.plane is None:
+        return compute_field(mesh, request)
+    # a field to be mirror-averaged keeps the network's own cones: the cone head's are not placed in mirror pairs
+    ff = mirrored_field(mesh, compute_field(mesh, replace(request, cones=False), singularities=False), symmetry.plane)
+    if "cones" in ff.provenance:
+        ff.provenance["cones"] = {"placed": False, "reason": "the field is mirror-averaged for a symmetric quad mesh"}
+    return ff
 
 
 def find_symmetry(mesh: TriMesh, mode: str) -> SymmetryOutcome:
