@@ -16,6 +16,7 @@ from fastapi import Depends, File, Form, Query, Request, UploadFile
 
 from core.errors import MeshError
 from core.mesh import SUPPORTED_FORMATS, detect_format
+from core.mesh.rotation import canonical_rotation
 from core.mesh.sniff import sniff
 from core.pipeline import NETWORK_METHODS
 from core.quadrangulate.jacobian import MAX_SCALE
@@ -198,6 +199,12 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
         raise ApiError(422, "invalid_parameter", f"scale must be a number from {1 / MAX_SCALE:g} to {MAX_SCALE:g}.")
     if scale is not None and target_faces is not None:
         raise ApiError(422, "invalid_parameter", "Give either scale or target_faces, not both.")
+    up, forward = parse_direction("up", options.up), parse_direction("forward", options.forward)
+    if up is not None and forward is not None:
+        try:
+            canonical_rotation(up, forward)  # parallel directions: refused now, not in the job
+        except MeshError as exc:
+            raise ApiError(422, exc.code, exc.detail) from None
     limit = settings.sync_time_limit_s if sync else settings.job_time_limit_s
     mesh_path = staging / f"upload.{fmt}"
     stage_upload(upload.file, settings.max_upload_bytes, mesh_path)
@@ -205,7 +212,7 @@ def build_input(ctx, upload: Upload, options: QuadOptions | FieldOptions, *, syn
         mesh=b"", mesh_path=str(mesh_path), format=fmt, method=method, target_faces=target_faces, scale=scale, field=field,
         max_faces=face_limit, checkpoint=str(settings.checkpoint) if ctx.model.ready else None,
         time_limit=0.9 * limit, quadrangulate=quadrangulate, keep_field=keep_field, symmetry=options.symmetry, device=settings.device,
-        up=parse_direction("up", options.up), forward=parse_direction("forward", options.forward),
+        up=up, forward=forward,
     )
 
 

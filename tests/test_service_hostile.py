@@ -96,6 +96,12 @@ def test_a_query_parameter_given_twice_is_refused(client, endpoint):
     assert "'method'" in detail
 
 
+def test_parallel_up_and_forward_are_refused_before_a_job_is_made(client):
+    r = client.post("/v1/jobs?method=curvature&up=1,0,0&forward=2,0,0", files={"file": ("t.obj", small_torus())})
+    detail = assert_refused(client, r, 422, "invalid_parameter")
+    assert "parallel" in detail
+
+
 def test_the_job_result_takes_the_output_format(client):
     job = wait_for_job(client.get, client.post("/v1/jobs?method=curvature", files={"file": ("t.obj", small_torus())}).json()["id"])
     assert job["status"] == "succeeded"
