@@ -24,12 +24,12 @@ NOT_READY = {409: {"model": ErrorBody, "description": "the job has not succeeded
 def _job(ctx: ServiceContext, job_id: str, owner: str | None) -> dict:
     row = ctx.store.get(job_id, owner)
     if row is None:
-        raise ApiError(404, "job_not_found", f"There is no job '{job_id}' (it may have expired).")
+        raise ApiError(404, "job_not_found", f"There is no job '{job_id[:80]}' (it may have expired).")
     return row
 
 
 def _gone(job_id: str) -> ApiError:
-    return ApiError(404, "job_not_found", f"The results of job '{job_id}' have expired.")
+    return ApiError(404, "job_not_found", f"The results of job '{job_id[:80]}' have expired.")
 
 
 def _succeeded(ctx: ServiceContext, job_id: str, owner: str | None) -> dict:
@@ -112,7 +112,7 @@ def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str |
         raise ApiError(409, "job_not_finished", "The input mesh is not read yet: a worker stores it once it has loaded the "
                        f"upload. Retry shortly, or poll GET /v1/jobs/{job_id}.")
     if mesh is None:
-        raise ApiError(404, "input_not_found", f"The input mesh of job '{job_id}' is no longer stored.")
+        raise ApiError(404, "input_not_found", f"The input mesh of job '{job_id[:80]}' is no longer stored.")
     vertices, faces = mesh
     return Response(export(vertices, faces, "obj"), media_type=MEDIA_TYPES["obj"],
                     headers={"Content-Disposition": f'attachment; filename="{job_id}.input.obj"'})
@@ -122,5 +122,5 @@ def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str |
                responses=NOT_FOUND)
 def delete(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str | None = Depends(get_owner)):
     if not ctx.jobs.delete(job_id, owner):
-        raise ApiError(404, "job_not_found", f"There is no job '{job_id}' (it may have expired).")
+        raise ApiError(404, "job_not_found", f"There is no job '{job_id[:80]}' (it may have expired).")
     return Response(status_code=204)

@@ -96,6 +96,12 @@ def test_a_query_parameter_given_twice_is_refused(client, endpoint):
     assert "'method'" in detail
 
 
+def test_an_unknown_job_id_is_not_echoed_whole(client):
+    r = client.get("/v1/jobs/" + "a" * 60_000)
+    detail = assert_refused(client, r, 404, "job_not_found")
+    assert len(detail) < 200
+
+
 def test_parallel_up_and_forward_are_refused_before_a_job_is_made(client):
     r = client.post("/v1/jobs?method=curvature&up=1,0,0&forward=2,0,0", files={"file": ("t.obj", small_torus())})
     detail = assert_refused(client, r, 422, "invalid_parameter")
