@@ -49,7 +49,7 @@ ERROR_CODES: dict[str, tuple[int, str]] = {
     "parametrization_failed": (422, "the seamless parametrization folded or collapsed; the field cannot be followed"),
     # jobs
     "job_not_found": (404, "no such job (or it expired, or it belongs to another API key)"),
-    "input_not_found": (404, "the job's input mesh is no longer stored"),
+    "input_not_found": (404, "the job's input mesh is not stored (the job failed before reading it, or it expired)"),
     "job_not_finished": (409, "the job has not succeeded yet"),
     "job_failed": (409, "the job failed, so it has no result"),
     "cancelled": (409, "the job was cancelled"),

@@ -112,7 +112,8 @@ def input_mesh(job_id: str, ctx: ServiceContext = Depends(get_ctx), owner: str |
         raise ApiError(409, "job_not_finished", "The input mesh is not read yet: a worker stores it once it has loaded the "
                        f"upload. Retry shortly, or poll GET /v1/jobs/{job_id}.")
     if mesh is None:
-        raise ApiError(404, "input_not_found", f"The input mesh of job '{job_id[:80]}' is no longer stored.")
+        raise ApiError(404, "input_not_found", f"The input mesh of job '{job_id[:80]}' is not stored: the job failed "
+                       "before its upload was read, or the mesh has expired.")
     vertices, faces = mesh
     return Response(export(vertices, faces, "obj"), media_type=MEDIA_TYPES["obj"],
                     headers={"Content-Disposition": f'attachment; filename="{job_id}.input.obj"'})

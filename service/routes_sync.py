@@ -79,7 +79,8 @@ def quadmesh(
         "X-Quadfield-Field-Method": str(report.get("field_source", "")),
     }
     plane = (report.get("symmetry") or {}).get("plane")
-    headers["X-Quadfield-Symmetry"] = "plane " + " ".join(f"{x:.6g}" for x in plane["normal"]) + f" {plane['offset']:.6g}" if plane else "none"
+    headers["X-Quadfield-Symmetry"] = ("plane " + " ".join(f"{x + 0.0:.6g}" for x in [*plane["normal"], plane["offset"]])  # + 0.0: no "-0"
+                                       if plane else "none")
     fallback = (report.get("field") or {}).get("fallback")
     if fallback:
         headers["X-Quadfield-Fallback"] = fallback
