@@ -191,10 +191,11 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     """
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
-    diagonal = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
-    if edge_length is not None and edge_length > MAX_EDGE_LENGTH_DIAGONALS * diagonal:
-        raise MeshError("invalid_parameter", f"The edge length {edge_length:g} is more than {MAX_EDGE_LENGTH_DIAGONALS:g} times "
-                        f"the mesh's diagonal ({diagonal:.3g}); no quad of the mesh can be that long.")
+    if edge_length is not None:
+        diagonal = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
+        if edge_length > MAX_EDGE_LENGTH_DIAGONALS * diagonal:
+            raise MeshError("invalid_parameter", f"The edge length {edge_length:g} is more than {MAX_EDGE_LENGTH_DIAGONALS:g} "
+                            f"times the mesh's diagonal ({diagonal:.3g}); no quad of the mesh can be that long.")
     h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
     frames = mesh.frames
     target, confidence = principal_targets(mesh, frames)

@@ -177,16 +177,17 @@ def raw_prediction(
     cone_model, note = _cone_model(model, mesh, cones, cone_checkpoint)
     R = axes.rotation
     V, F = resample_for_network(mesh, model.config.target_faces)
+    turned = V @ R.T  # in the network's axes
     found = None
     if cone_model is None:
-        u, v = predict(model, V @ R.T, F, device)
+        u, v = predict(model, turned, F, device)
     else:
-        u, v, found = predict_with_cones(model, cone_model, V @ R.T, F, device)
+        u, v, found = predict_with_cones(model, cone_model, turned, F, device)
         found.positions = found.positions @ R
     disagreement = None
     if self_check:
         body = largest_piece_mask(mesh if F is mesh.faces else TriMesh(V, F))  # the mesh's cached areas where it is not resampled
-        disagreement = self_disagreement(lambda W: predict(model, W, F, device), V @ R.T, u, v, body)
+        disagreement = self_disagreement(lambda W: predict(model, W, F, device), turned, u, v, body)
     return RawPrediction(V, F, u @ R, v @ R, axes, cone_model, found, note, disagreement)
 
 

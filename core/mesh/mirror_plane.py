@@ -174,17 +174,14 @@ def unmirrored_pieces(mesh: TriMesh, plane: MirrorPlane) -> int:
     from scipy.spatial import cKDTree
 
     from core.mesh.quadmesh import face_components
+    from core.mesh.trimesh import median_edge_length
 
     count, label = face_components(mesh.faces, len(mesh.vertices))
     if count <= 1:
         return 0
     distance = cKDTree(mesh.vertices).query(plane.reflect(mesh.vertices))[0]
-    edges = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    edge_length = np.linalg.norm(mesh.vertices[edges[:, 0]] - mesh.vertices[edges[:, 1]], axis=1)
-    vertex_piece = np.empty(len(mesh.vertices), np.int64)
-    vertex_piece[mesh.faces.ravel()] = np.repeat(label, 3)
     missing = 0
     for piece in range(count):
-        scale = float(np.median(edge_length[np.repeat(label, 3) == piece]))
-        missing += int(np.median(distance[vertex_piece == piece]) > PIECE_MIRROR_EDGES * scale)
+        faces = mesh.faces[label == piece]
+        missing += int(np.median(distance[np.unique(faces)]) > PIECE_MIRROR_EDGES * median_edge_length(mesh.vertices, faces))
     return missing

@@ -91,10 +91,11 @@ def _remesh(v: np.ndarray, f: np.ndarray, target_faces: int, iterations: int, sp
     import trimesh
 
     h = edge_length_for_faces(v, f, target_faces)
-    if split_long_edges and _longest_edge(v, f) > LONG_EDGE * h:
+    longest = _longest_edge(v, f) if split_long_edges else 0.0
+    if longest > LONG_EDGE * h:
         split = split_face_count(v, f, 2.0 * h)
         if split > MAX_SPLIT_FACES:
-            raise MeshError("resample_failed", f"The mesh's longest triangle edges are {_longest_edge(v, f) / h:.0f} times the "
+            raise MeshError("resample_failed", f"The mesh's longest triangle edges are {longest / h:.0f} times the "
                             f"edge length of {target_faces} faces on its area; resampling it would take about {split:.2g} "
                             "faces (a needle or a shape stretched far along one axis).")
         v, f = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * h, max_iter=12)
