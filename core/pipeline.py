@@ -49,7 +49,8 @@ class FieldRequest:
     forward: list[float] | None = None
     #: where the network runs (core.learned.device: auto, cpu, cuda; None: QUADFIELD_DEVICE, else auto)
     device: str | None = None
-    #: move the learned field's cones to the cone head's predictions (core.learned.infer.place_cones)
+    #: move the field's cones: the learned field's to the cone head's predictions (core.learned.infer.place_cones),
+    #: the curvature field's poles apart into quarter cones (core.fields.pole_split)
     cones: bool = True
 
 
@@ -102,13 +103,15 @@ class PipelineOutput:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = True) -> FrameField:
+def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = True,
+                  mirror: MirrorPlane | None = None) -> FrameField:
     """Frame field of a loaded mesh by the named method, with its provenance and (unless ``singularities`` is
-    False, for a field that is changed before use) its singular vertices."""
+    False, for a field that is changed before use) its singular vertices. ``mirror``: the plane the field will be
+    averaged in (its cones are then placed in mirror pairs or not moved), or None."""
     if request.method not in METHODS:
         raise MeshError("invalid_parameter", f"Unknown field method '{request.method}'; use one of {', '.join(METHODS)}.")
     if request.method == "curvature":
-        return _curvature(mesh, request, {})  # it finds its singularities anyway
+        return _curvature(mesh, request, {}, mirror)  # it finds its singularities anyway
     from core.fields.singularities import field_singularities
     from core.learned.infer import finish_field, load_checkpoint, raw_prediction
     from core.learned.orientation import resolve_axes
@@ -118,20 +121,21 @@ def compute_field(mesh: TriMesh, request: FieldRequest, singularities: bool = Tr
     axes = resolve_axes(mesh, request.up, request.forward)
     fallback = _unknown_to_networks(axes) if request.method == "auto" else None
     if fallback:
-        return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback})
+        return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback}, mirror)
     auto = request.method == "auto"
     try:
-        raw = raw_prediction(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device, cones=request.cones,
+        raw = raw_prediction(mesh, checkpoint=request.checkpoint, axes=axes, device=request.device,
+                             cones=request.cones and mirror is None,
                              self_check=auto)
     except MeshError as exc:
         if not auto or exc.code != "resample_failed":
             raise
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": f"{exc.detail} The network's resolution "
-                                          "cannot be reached on this mesh, so the curvature field was used."})
+                                          "cannot be reached on this mesh, so the curvature field was used."}, mirror)
     fallback = _unsure_network(raw.self_disagreement_deg) if auto else None
     if fallback:  # decided before the prediction is smoothed, carried to the input's faces and given its cones
         return _curvature(mesh, request, {"axes": axes.to_json(), "fallback": fallback,
-                                          "self_disagreement_deg": raw.self_disagreement_deg})
+                                          "self_disagreement_deg": raw.self_disagreement_deg}, mirror)
     ff = finish_field(mesh, raw)
     ff.provenance["requested"] = request.method
     if singularities:
@@ -167,10 +171,10 @@ def _unsure_network(disagreement: float) -> str | None:
             "training bodies), so the curvature field was used; ask for method=learned to use the network anyway.")
 
 
-def _curvature(mesh: TriMesh, request: FieldRequest, provenance: dict) -> FrameField:
+def _curvature(mesh: TriMesh, request: FieldRequest, provenance: dict, mirror: MirrorPlane | None) -> FrameField:
     from core.fields.curvature import curvature_field
 
-    ff = curvature_field(mesh, edge_length=request.edge_length)
+    ff = curvature_field(mesh, edge_length=request.edge_length, split_poles=request.cones, mirror=mirror)
     ff.provenance = {"method": "curvature", "requested": request.method, **provenance}
     return ff
 
@@ -235,8 +239,7 @@ def _field_for_layout(mesh: TriMesh, request: FieldRequest, given: FrameField | 
         return replace(given, singularities=field_singularities(mesh, given))
     if symmetry.plane is None:
         return compute_field(mesh, request)
-    # a field to be mirror-averaged keeps the network's own cones: the cone head's are not placed in mirror pairs
-    ff = mirrored_field(mesh, compute_field(mesh, replace(request, cones=False), singularities=False), symmetry.plane)
+    ff = mirrored_field(mesh, compute_field(mesh, request, singularities=False, mirror=symmetry.plane), symmetry.plane)
     if "cones" in ff.provenance:
         ff.provenance["cones"] = {"placed": False, "reason": "the field is mirror-averaged for a symmetric quad mesh"}
     return ff

@@ -18,8 +18,8 @@ ERROR_CODES: dict[str, tuple[int, str]] = {
     # the request
     "bad_request": (400, "the request body could not be read (e.g. a broken multipart form)"),
     "invalid_request": (422, "a parameter or form part is missing, repeated or of the wrong type, or a form part is unknown"),
-    "invalid_parameter": (422, "a parameter's value is out of range or contradicts another (scale, format, up/forward), "
-                               "or the route takes no such query parameter"),
+    "invalid_parameter": (422, "a parameter's value is out of range, not one of its choices (method, symmetry) or "
+                               "contradicts another (scale, format, up/forward), or the route takes no such query parameter"),
     "target_faces_too_large": (422, "target_faces is above the server's max_target_faces"),
     "unauthorized": (401, "API keys are on and the request has no valid key"),
     "not_found": (404, "no such route"),
@@ -84,6 +84,17 @@ def error_response(status: int, code: str, detail: str, headers: dict | None = N
     return JSONResponse({"error": code, "detail": detail}, status_code=status, headers=headers)
 
 
+#: pydantic error types of a well-formed value outside what the parameter allows (a range, a list of choices)
+VALUE_ERROR_TYPES = frozenset({"greater_than", "greater_than_equal", "less_than", "less_than_equal", "literal_error", "enum",
+                               "finite_number", "multiple_of"})
+
+
+def _validation_code(exc: RequestValidationError) -> str:
+    """invalid_parameter where every error is a value out of range or not among the choices (as the command line
+    says), invalid_request where something is missing or of the wrong type."""
+    return "invalid_parameter" if all(err.get("type") in VALUE_ERROR_TYPES for err in exc.errors()) else "invalid_request"
+
+
 def _validation_sentence(exc: RequestValidationError) -> str:
     parts = []
     for err in exc.errors()[:5]:
@@ -104,7 +115,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
-        return error_response(422, "invalid_request", _validation_sentence(exc))
+        return error_response(422, _validation_code(exc), _validation_sentence(exc))
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):

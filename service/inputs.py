@@ -137,8 +137,10 @@ def parse_direction(name: str, text: str | None) -> list[float] | None:
         d = [float(c) for c in text.split(",")]
     except ValueError:
         d = []
-    if len(d) != 3 or not all(math.isfinite(c) for c in d) or not any(d):
+    if len(d) != 3 or not all(math.isfinite(c) for c in d):
         raise ApiError(422, "invalid_request", f"{name} must be three numbers 'X,Y,Z' of a non-zero direction, not '{text}'.")
+    if not any(d):
+        raise ApiError(422, "invalid_parameter", f"{name} must be a non-zero direction, not '{text}'.")
     return d
 
 

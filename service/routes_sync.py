@@ -79,7 +79,7 @@ def quadmesh(
         "X-Quadfield-Field-Method": str(report.get("field_source", "")),
     }
     plane = (report.get("symmetry") or {}).get("plane")
-    headers["X-Quadfield-Symmetry"] = ("plane " + " ".join(f"{x + 0.0:.6g}" for x in [*plane["normal"], plane["offset"]])  # + 0.0: no "-0"
+    headers["X-Quadfield-Symmetry"] = ("plane " + " ".join(f"{x:.6g}" for x in [*plane["normal"], plane["offset"]])
                                        if plane else "none")
     fallback = (report.get("field") or {}).get("fallback")
     if fallback:

@@ -85,9 +85,14 @@ def test_limits(client):
     r = post_mesh(client, "/v1/jobs", obj_bytes(*torus(64, 48, quads=False)))  # 6144 > job limit 5000
     assert r.status_code == 413 and r.json()["error"] == "too_many_faces"
     r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&target_faces=0")
-    assert r.status_code == 422 and r.json()["error"] == "invalid_request"
+    assert r.status_code == 422 and r.json()["error"] == "invalid_parameter"  # out of range, as the command line says
     r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&scale=-1")
-    assert r.status_code == 422
+    assert r.status_code == 422 and r.json()["error"] == "invalid_parameter"
+    r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&scale=abc")
+    assert r.status_code == 422 and r.json()["error"] == "invalid_request"  # not a number at all
+    for up, code in (("0,0,0", "invalid_parameter"), ("a,b,c", "invalid_request"), ("1,2", "invalid_request")):
+        r = post_mesh(client, "/v1/quadmesh", small_torus(), query=f"method=curvature&up={up}")
+        assert r.status_code == 422 and r.json()["error"] == code, (up, r.text)
     r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&format=stl")
     assert r.status_code == 422 and "format" in r.json()["detail"]
 
@@ -306,4 +311,4 @@ def test_symmetry_is_reported_and_enforced_in_the_quad_mesh(client):
 
 def test_an_unknown_symmetry_is_a_422(client):
     r = post_mesh(client, "/v1/quadmesh", small_torus(), query="method=curvature&symmetry=mirror")
-    assert r.status_code == 422 and r.json()["error"] == "invalid_request" and "symmetry" in r.json()["detail"], r.text
+    assert r.status_code == 422 and r.json()["error"] == "invalid_parameter" and "symmetry" in r.json()["detail"], r.text

@@ -247,3 +247,12 @@ def test_cones_within_three_quarters_of_a_quad_edge_of_the_plane_are_moved_onto_
     half = cut_at_plane(blob, plane, also_snap=chosen)
     on_plane = half.source_vertex[np.abs(plane.signed_distance(half.mesh.vertices)) < 1e-12]
     assert set(chosen.tolist()) <= set(on_plane.tolist())
+
+
+def test_a_plane_in_json_has_no_negative_zeros():
+    """A normal component or offset that rounds to zero is written 0.0, so the CLI line and the API header show no "-0"."""
+    import json
+
+    plane = MirrorPlane(np.array([-1e-12, 1.0, -0.0]), -3e-11).to_json()
+    assert plane == {"normal": [0.0, 1.0, 0.0], "offset": 0.0}
+    assert "-0" not in json.dumps(plane) and "-0" not in " ".join(f"{x:.3g}" for x in plane["normal"])

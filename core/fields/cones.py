@@ -69,7 +69,7 @@ def relocate_cones(mesh: TriMesh, ff: FrameField, targets: np.ndarray, target_in
     boundary = mesh.boundary_vertices
     index4, _ = matching.vertex_indices(V, F, topo, A, m, boundary)
     ends = topo.edges[m.edge]  # sorted pairs in np.unique order, so their keys are sorted
-    graph = _interior_graph(V, ends, boundary, len(V))
+    graph = interior_graph(V, ends, boundary, len(V))
 
     target_index4 = np.asarray(target_index4, np.int64)
     keep = ~boundary[targets] & (target_index4 != 0)
@@ -96,7 +96,7 @@ def relocate_cones(mesh: TriMesh, ff: FrameField, targets: np.ndarray, target_in
     return out, ConeMove(moved=len(pairs), left=len(sources) - len(pairs))
 
 
-def _interior_graph(V: np.ndarray, edges: np.ndarray, boundary: np.ndarray, n: int) -> sp.csr_matrix:
+def interior_graph(V: np.ndarray, edges: np.ndarray, boundary: np.ndarray, n: int) -> sp.csr_matrix:
     """Edge-length graph over the interior edges whose two ends are interior vertices."""
     ok = ~boundary[edges].any(axis=1)
     e = edges[ok]

@@ -14,10 +14,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from core.fields.frame_field import FrameField
+from core.fields.pole_split import split_poles as spread_poles
 from core.fields.singularities import field_singularities
 from core.linalg.cholesky import Factor
 from core.mesh import EdgeTopology, FaceFrames, MeshError, TriMesh
 from core.mesh.features import edge_directions, sharp_edges
+from core.mesh.mirror_plane import MirrorPlane
 
 #: an edge length beyond this many bounding-box diagonals is refused (no quad is that long; the sizes overflow)
 MAX_EDGE_LENGTH_DIAGONALS = 100.0
@@ -40,6 +42,8 @@ MIN_SIZE_FACTOR = 0.25
 SIZE_GRADATION = 1.3
 #: re-solves that free the curvature data around singularities of index ±1 or more
 MAX_SPLIT_ROUNDS = 4
+#: radius (in target edge lengths) of the ring a pole that stays is split onto, where no boundary or crease is nearer
+POLE_RING_EDGES = 3.0
 #: radius (in mean input edge lengths) of the first freed region; it doubles with each round
 SPLIT_RADIUS = 3.0
 
@@ -180,14 +184,17 @@ def _sized_field(frames: FaceFrames, theta: np.ndarray, size: np.ndarray) -> Fra
     return FrameField(frames, u, v)
 
 
-def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameField:
+def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles: bool = True,
+                    mirror: MirrorPlane | None = None) -> FrameField:
     """Cross field aligned with principal curvature directions, sized by ``edge_length`` (smaller at sharp turns).
 
     Principal directions of a surface of revolution circle its poles (the caps of a capsule),
     an index +1 singularity that no quad mesh can have. Where the field has such singularities
     (index ±1 or more), the curvature data around them is dropped and the field re-solved:
-    smoothness alone splits a +1 into four +1/4 (valence-3) singularities. The field carries the
-    singular vertices found by that check (``FrameField.singularities``).
+    smoothness alone splits a +1 into four +1/4 (valence-3) singularities. Poles that stay (a flat cap
+    whose rim the field follows) are split by :func:`core.fields.pole_split.split_poles` unless
+    ``split_poles`` is False; in mirror pairs where the field will be averaged in the plane ``mirror``. The field
+    carries the singular vertices found by that check (``FrameField.singularities``).
     """
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
@@ -210,12 +217,17 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None) -> FrameFie
     for _ in range(MAX_SPLIT_ROUNDS + 1):
         field = _sized_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), size)
         field.singularities = field_singularities(mesh, field)
-        poles = [s["position"] for s in field.singularities if abs(s["index"]) >= 1]
+        poles = [s for s in field.singularities if abs(s["index"]) >= 1]
         if not poles:
-            break
+            return field
         near = np.zeros(len(frames), dtype=bool)
         for p in poles:
-            near |= np.linalg.norm(centroids - np.asarray(p), axis=1) < radius
+            near |= np.linalg.norm(centroids - np.asarray(p["position"]), axis=1) < radius
         weight = np.where(near & ~b_mask, 0.0, weight)
         radius *= 2.0
+    if not split_poles:
+        return field
+    field = spread_poles(mesh, field, [p["vertex"] for p in poles], [round(4 * p["index"]) for p in poles], b_mask,
+                        POLE_RING_EDGES * h, mirror)
+    field.singularities = field_singularities(mesh, field)
     return field

@@ -62,7 +62,8 @@ class MirrorPlane:
         return vectors - 2.0 * (vectors @ self.normal)[:, None] * self.normal
 
     def to_json(self) -> dict:
-        return {"normal": [round(float(x), 9) for x in self.normal], "offset": round(float(self.offset), 9)}
+        """Rounded to 9 decimals; + 0.0 turns a rounded -0.0 into 0.0, so no printer shows "-0"."""
+        return {"normal": [round(float(x), 9) + 0.0 for x in self.normal], "offset": round(float(self.offset), 9) + 0.0}
 
 
 @dataclass(frozen=True)

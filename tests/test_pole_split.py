@@ -1,0 +1,64 @@
+"""core.fields.pole_split: poles that smoothness cannot split (flat caps whose rim the field follows)."""
+import numpy as np
+import pytest
+import trimesh
+
+from core.fields.curvature import curvature_field
+from core.mesh import validate
+from core.mesh.mirror_plane import MirrorPlane
+from core.pipeline import FieldRequest, QuadRequest, find_symmetry, run
+
+
+def _capped_cylinder():
+    """A CAD cylinder: flat caps meeting the side at a crease, each cap a subdivided fan with interior vertices."""
+    cylinder = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=32).subdivide().subdivide()
+    return validate(np.asarray(cylinder.vertices), np.asarray(cylinder.faces))
+
+
+def _indices(field):
+    return sorted(s["index"] for s in field.singularities)
+
+
+def test_unsplit_caps_keep_a_pole_each():
+    """What the split is for: smoothness with the rim held leaves one index +1 pole at each cap's centre."""
+    mesh = _capped_cylinder()
+    field = curvature_field(mesh, split_poles=False)
+    assert _indices(field) == [1.0, 1.0]
+    assert all(abs(abs(s["position"][2]) - 1.0) < 1e-9 for s in field.singularities)  # the two centres
+
+
+def test_each_cap_pole_becomes_four_quarter_cones_inside_the_cap():
+    mesh = _capped_cylinder()
+    field = curvature_field(mesh)
+    assert _indices(field) == [0.25] * 8  # Poincaré–Hopf: 2 on a sphere-like surface
+    positions = np.array([s["position"] for s in field.singularities])
+    assert np.allclose(np.abs(positions[:, 2]), 1.0)  # on the flat caps
+    radii = np.linalg.norm(positions[:, :2], axis=1)
+    assert (radii > 0.15).all() and (radii < 0.85).all()  # apart from the centre, off the held rim
+
+
+def test_split_in_mirror_pairs_where_the_field_will_be_averaged():
+    mesh = _capped_cylinder()
+    plane = MirrorPlane(np.array([1.0, 0.0, 0.0]), 0.0)  # through the axis: the poles lie on it, left to the layout
+    assert _indices(curvature_field(mesh, mirror=plane)) == [1.0, 1.0]
+    plane = MirrorPlane(np.array([0.0, 0.0, 1.0]), 0.0)  # between the caps: each pole's twin is the other
+    positions = np.array([s["position"] for s in curvature_field(mesh, mirror=plane).singularities])
+    assert len(positions) == 8
+    twins = plane.reflect(positions)
+    gap = np.linalg.norm(twins[:, None] - positions[None], axis=2).min(axis=1)
+    assert gap.max() < 1e-6
+
+
+@pytest.mark.parametrize("symmetry", ["none", "auto"])
+def test_a_capped_cylinder_gets_a_clean_quad_mesh(symmetry):
+    mesh = _capped_cylinder()
+    out = run(mesh, FieldRequest("curvature"), QuadRequest(symmetry=symmetry))
+    assert out.quads.shape[1] == 4 and len(out.quads) > 500
+    topology = out.quality["topology"]
+    assert topology["closed"] and topology["manifold_edges"] and topology["consistently_oriented"]
+    assert topology["euler_characteristic"] == 2
+    assert out.report["flipped_triangles"] == 0
+    valence = np.bincount(out.quads.ravel(), minlength=len(out.vertices))
+    assert sorted(valence[valence != 4]) == [3] * 8  # a cube's layout: four valence-3 vertices per cap
+    if symmetry == "auto":
+        assert find_symmetry(mesh, "auto").plane is not None
