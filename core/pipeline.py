@@ -211,7 +211,8 @@ def run(
     timings["field"] = time.perf_counter() - t
 
     t = stage("quadrangulate")
-    res = _quadrangulate(mesh, ff, quad_request, symmetry)
+    unmirrored = (lambda: given_field) if given_field is not None else (lambda: compute_field(mesh, field_request))
+    res, ff = _quadrangulate(mesh, ff, quad_request, symmetry, unmirrored)
     timings["quadrangulate"] = time.perf_counter() - t
     for sub, seconds in (res.report.get("timings") or {}).items():  # the quadrangulator's own stages
         timings[f"quadrangulate.{sub}"] = float(seconds)
@@ -274,18 +275,25 @@ def mirrored_field(mesh: TriMesh, ff: FrameField, plane: MirrorPlane) -> FrameFi
     return averaged
 
 
-def _quadrangulate(mesh: TriMesh, ff: FrameField, request: QuadRequest, symmetry: SymmetryOutcome):
-    """The quad mesh, mirror-symmetric where a plane was found; where the halves cannot be welded,
-    the asymmetric one, with the reason in ``symmetry``."""
+def _quadrangulate(mesh: TriMesh, ff: FrameField, request: QuadRequest, symmetry: SymmetryOutcome,
+                   unmirrored: Callable[[], FrameField]):
+    """The quad mesh and the field it follows: mirror-symmetric where a plane was found. Where the halves cannot
+    be welded, the asymmetric one from the same field; where the symmetric parametrization fails, the asymmetric
+    one from ``unmirrored()`` (the field as it is without the plane); the reason goes in ``symmetry``."""
     from core.quadrangulate import quadrangulate
     from core.quadrangulate.symmetric import quadrangulate_symmetric
 
     sizes = {"scale": request.scale, "target_faces": request.target_faces, "time_limit": request.time_limit}
     if symmetry.plane is not None:
         try:
-            return quadrangulate_symmetric(mesh, ff, symmetry.plane, **sizes)
+            return quadrangulate_symmetric(mesh, ff, symmetry.plane, **sizes), ff
         except MeshError as exc:
-            if exc.code not in ("symmetry_failed", "no_symmetric_half"):
+            if exc.code == "parametrization_failed":
+                ff = unmirrored()
+                symmetry.reason = f"symmetry not enforced: the half could not be parametrized, the whole mesh was ({exc.detail})"
+            elif exc.code in ("symmetry_failed", "no_symmetric_half"):
+                symmetry.reason = f"symmetry not enforced: {exc.detail}"
+            else:
                 raise
-            symmetry.reason, symmetry.plane = f"symmetry not enforced: {exc.detail}", None
-    return quadrangulate(mesh, ff, **sizes)
+            symmetry.plane = None
+    return quadrangulate(mesh, ff, **sizes), ff

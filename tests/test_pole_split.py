@@ -62,3 +62,29 @@ def test_a_capped_cylinder_gets_a_clean_quad_mesh(symmetry):
     assert sorted(valence[valence != 4]) == [3] * 8  # a cube's layout: four valence-3 vertices per cap
     if symmetry == "auto":
         assert find_symmetry(mesh, "auto").plane is not None
+
+
+def _coarse_vase():
+    """A revolved profile as CAD tools export it: fans of long triangles around the axis at both ends."""
+    profile = np.array([[0, 0], [0.6, 0], [0.7, 0.3], [0.4, 0.8], [0.5, 1.4], [0, 1.5]])
+    vase = trimesh.creation.revolve(profile, sections=48)
+    return validate(np.asarray(vase.vertices), np.asarray(vase.faces))
+
+
+def test_a_pole_whose_fan_leaves_no_free_ring_sends_its_cones_to_its_neighbours():
+    mesh = _coarse_vase()
+    assert max(abs(s["index"]) for s in curvature_field(mesh, split_poles=False).singularities) == 1.0
+    assert _indices(curvature_field(mesh)) == [0.25] * 8
+
+
+def test_a_symmetric_layout_that_cannot_be_parametrized_gives_the_whole_meshs_quads_and_says_why():
+    """The vase's poles lie on its mirror planes, where the half-mesh layout must take them; on fans it cannot."""
+    mesh = _coarse_vase()
+    out = run(mesh, FieldRequest("curvature"), QuadRequest(symmetry="auto"))
+    symmetry = out.report["symmetry"]
+    assert not symmetry["enforced"] and symmetry["reason"].startswith("symmetry not enforced: the half could not be parametrized")
+    assert _indices(out.field) == [0.25] * 8  # the field without the plane: its poles split
+    topology = out.quality["topology"]
+    assert topology["closed"] and topology["manifold_edges"] and out.report["flipped_triangles"] == 0
+    valence = np.bincount(out.quads.ravel(), minlength=len(out.vertices))
+    assert sorted(valence[valence != 4]) == [3] * 8

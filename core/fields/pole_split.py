@@ -7,7 +7,8 @@ rim the field must follow (the cap of a cylinder, the base of a cone) is the typ
 smoothest 4th-power field on it is r⁴·e^{4iφ}, one zero of order four at the centre, and no data can
 be freed there. Each unit of index is sent to a vertex on a ring around the pole, at half the
 geodesic distance to the nearest vertex whose faces are held (a boundary or a crease), the units
-spread 90° apart in the pole's tangent plane; :func:`core.fields.cones.relocate_cones` then turns the
+spread 90° apart in the pole's tangent plane (where a fan of long triangles leaves no free vertex on
+that ring, to the pole's nearest neighbours); :func:`core.fields.cones.relocate_cones` then turns the
 frames to match. For a field that will be mirror-averaged, the cones are placed in mirror pairs: the
 directions are measured from the plane's normal (or a fixed direction parallel to the plane), a set
 of angles π/4 + kπ/2 that the reflection maps onto itself, and a pole on the plane is left to the
@@ -54,7 +55,10 @@ def split_poles(mesh: TriMesh, ff: FrameField, poles: list[int], pole_index4: li
         radius = min(RING_SHARE * float(to_held.min()), max_radius) if len(to_held) else max_radius
         ring = np.nonzero((np.abs(distance - radius) < RING_TOLERANCE * radius) & ~held)[0]
         if len(ring) < abs(index4):
-            continue
+            radius = float(distance[distance > 0].min())
+            ring = np.nonzero((distance > 0) & (distance < 1.5 * radius))[0]
+            if len(ring) < abs(index4):
+                continue
         around = np.nonzero((F == pole).any(axis=1))[0]
         normal = frames.n[around].sum(axis=0)
         normal /= np.linalg.norm(normal)
@@ -65,6 +69,9 @@ def split_poles(mesh: TriMesh, ff: FrameField, poles: list[int], pole_index4: li
         for j in range(abs(index4)):
             wanted = np.pi / 4 + j * 2 * np.pi / abs(index4)
             miss = radius * np.abs(np.angle(np.exp(1j * (angle - wanted)))) + np.abs(distance[ring] - radius)
+            miss[np.isin(ring, targets)] = np.inf  # one cone a vertex: two poles may share a ring (a cone's apex and base)
+            if np.isinf(miss).all():
+                break
             targets.append(int(ring[np.argmin(miss)]))
             target_index4.append(int(np.sign(index4)))
         reach = max(reach, 2.0 * radius)
