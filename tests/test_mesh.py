@@ -25,6 +25,21 @@ def test_every_format_loads_the_same_closed_mesh(fmt):
     assert trimesh.Trimesh(mesh.vertices, mesh.faces).is_watertight
 
 
+def test_a_draco_compressed_glb_loads_the_same_surface():
+    """Blender and web tools export GLB with Draco geometry compression (KHR_draco_mesh_compression)."""
+    import json
+    import struct
+
+    V, F = sphere(2)
+    data = trimesh.Trimesh(V, F, process=False).export(file_type="glb", extension_draco=True)
+    (length,) = struct.unpack_from("<I", data, 12)
+    assert json.loads(data[20:20 + length])["extensionsRequired"] == ["KHR_draco_mesh_compression"]
+    mesh = load(data, "glb")
+    assert mesh.num_faces == len(F) and len(mesh.vertices) == len(V)
+    assert trimesh.Trimesh(mesh.vertices, mesh.faces).is_watertight
+    assert np.abs(np.linalg.norm(mesh.vertices, axis=1) - 1.0).max() < 1e-3  # on the unit sphere, to Draco's quantization
+
+
 def test_obj_polygons_are_triangulated(tmp_path):
     path = tmp_path / "quad.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nf 1 2 3 4\nf 2 5 6 3\n")
