@@ -47,6 +47,8 @@ def test_same_arrays_as_the_general_reader(text):
     "v 1 2 e\nv 4 5 6\nv 7 8 9\nf 1 2 3\n",                # not a number
     "vn 1 2 3\nv 4 5 6\nv 7 8 9\nf 1 2 3\n",               # another tag
     "v 1 2 3\nv 4 5 6\nv 7 8 9\nf 1 2 99999999999999999999\n",  # an index past int64
+    "v 1 2 3 v 4 5 6\n\nv 7 8 9\nf 1 2 3\n",              # two records on a line, a blank line making up the count
+    "v 1 2 3 v 4 5 6\n   \nv 7 8 9\nf 1 2 3\n",           # ... a line of spaces
 ])
 def test_declines_anything_else(text):
     assert plain_triangles(text.encode()) is None

@@ -22,10 +22,10 @@ def plain_triangles(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     codes = np.frombuffer(data, dtype=np.uint8)
     if len(codes) == 0 or not _ALLOWED[codes].all() or data.count(b"\r") != data.count(b"\r\n"):
         return None
-    tokens = data.split()
     lines = data.count(b"\n") + (0 if data.endswith(b"\n") else 1)
-    if len(tokens) == 0 or len(tokens) != 4 * lines:  # four tokens on every line, no blank lines
+    if not (_tokens_per_line(codes, lines) == 4).all():  # four tokens on every line, no blank lines
         return None
+    tokens = data.split()
     table = np.array(tokens).reshape(-1, 4)
     is_vertex, is_face = table[:, 0] == b"v", table[:, 0] == b"f"
     if not (is_vertex | is_face).all():
@@ -49,3 +49,11 @@ def _without_header(data: bytes) -> bytes:
             return b""
         start = end + 1
     return data[start:]
+
+
+def _tokens_per_line(codes: np.ndarray, lines: int) -> np.ndarray:
+    """(lines,) the number of whitespace-separated tokens on each line of the bytes ``codes``."""
+    space = (codes == ord(" ")) | (codes == ord("\t")) | (codes == ord("\n")) | (codes == ord("\r"))
+    starts = ~space & np.concatenate([[True], space[:-1]])
+    line_of = np.cumsum(codes == ord("\n"))
+    return np.bincount(line_of[starts], minlength=lines)[:lines]
