@@ -51,6 +51,18 @@ def test_inverse_form_is_bt_ainv_b_across_several_blocks(spd):
     np.testing.assert_array_equal(got, got.T)
 
 
+def test_inverse_form_of_local_columns_mixes_dense_and_sparse_rows():
+    """Columns each on one grid node: the separators near the tree's root are reached by every block (the dense
+    product), the nodes far from them by a few (the sparse one); both parts must add up to Bᵀ A⁻¹ B."""
+    A = (grid_laplacian(40) + sp.identity(1600)).tocsr()
+    m = 10 * INVERSE_FORM_BLOCK
+    B = sp.csc_matrix((np.ones(m), (np.random.default_rng(6).choice(1600, m, replace=False), np.arange(m))), shape=(1600, m))
+    expected = B.T.toarray() @ np.linalg.solve(A.toarray(), B.toarray())
+    got = Factor(A).inverse_form(B)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-10 * np.abs(expected).max())
+    np.testing.assert_array_equal(got, got.T)
+
+
 def test_woodbury_update_matches_solving_the_changed_system(spd):
     """solve_perturbed: continuous unknowns of K + dK with a local dK, from K's factor only."""
     rng = np.random.default_rng(5)
