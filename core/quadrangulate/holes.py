@@ -95,7 +95,7 @@ def fill_holes(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.nda
     if not holes:
         return vertices, quads, report
 
-    project = lambda p: _project(tv, tf, p)
+    project = _Projector(tv, tf)
     if sum(len(h) % 2 for h in holes) >= 2:
         vertices, quads, paired = _pair_odd_holes(vertices, quads, holes, project)
         report["odd_holes_paired"] = paired
@@ -212,10 +212,19 @@ def _hole_test(tv: np.ndarray, tf: np.ndarray, distance: float):
     return lambda points: bool((tree.query(points)[0] > distance).all())
 
 
-def _project(tv: np.ndarray, tf: np.ndarray, points: np.ndarray) -> np.ndarray:
-    points = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 3))
-    _, _, closest = igl.point_mesh_squared_distance(points, np.ascontiguousarray(tv), np.ascontiguousarray(tf))
-    return np.asarray(closest, np.float64).reshape(-1, 3)
+class _Projector:
+    """Closest points on the input surface, from one libigl AABB tree built for all the fills' projections
+    (a tree per call rebuilt it for every hole: seconds on a 200k-face input)."""
+
+    def __init__(self, tv: np.ndarray, tf: np.ndarray):
+        self._tv, self._tf = np.ascontiguousarray(tv, np.float64), np.ascontiguousarray(tf, np.int64)
+        self._tree = igl.AABB()
+        self._tree.init(self._tv, self._tf)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        points = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 3))
+        _, _, closest = self._tree.squared_distance(self._tv, self._tf, points)
+        return np.asarray(closest, np.float64).reshape(-1, 3)
 
 
 def _fill_even(vertices: np.ndarray, loop: np.ndarray, project, centre_id: int) -> tuple[np.ndarray, np.ndarray]:
