@@ -277,9 +277,10 @@ def mirrored_field(mesh: TriMesh, ff: FrameField, plane: MirrorPlane) -> FrameFi
 
 def _quadrangulate(mesh: TriMesh, ff: FrameField, request: QuadRequest, symmetry: SymmetryOutcome,
                    unmirrored: Callable[[], FrameField]):
-    """The quad mesh and the field it follows: mirror-symmetric where a plane was found. Where the halves cannot
-    be welded, the asymmetric one from the same field; where the symmetric parametrization fails, the asymmetric
-    one from ``unmirrored()`` (the field as it is without the plane); the reason goes in ``symmetry``."""
+    """The quad mesh and the field it follows: mirror-symmetric where a plane was found. Where the half cannot be
+    parametrized or the halves cannot be welded, the asymmetric one from ``unmirrored()`` (the field as it is without
+    the plane, whose poles on the plane are split: the mirror-averaged field leaves them to the half); the reason
+    goes in ``symmetry``."""
     from core.quadrangulate import quadrangulate
     from core.quadrangulate.symmetric import quadrangulate_symmetric
 
@@ -289,11 +290,11 @@ def _quadrangulate(mesh: TriMesh, ff: FrameField, request: QuadRequest, symmetry
             return quadrangulate_symmetric(mesh, ff, symmetry.plane, **sizes), ff
         except MeshError as exc:
             if exc.code == "parametrization_failed":
-                ff = unmirrored()
                 symmetry.reason = f"symmetry not enforced: the half could not be parametrized, the whole mesh was ({exc.detail})"
             elif exc.code in ("symmetry_failed", "no_symmetric_half"):
                 symmetry.reason = f"symmetry not enforced: {exc.detail}"
             else:
                 raise
             symmetry.plane = None
+            ff = unmirrored()
     return quadrangulate(mesh, ff, **sizes), ff

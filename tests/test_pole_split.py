@@ -88,3 +88,21 @@ def test_a_symmetric_layout_that_cannot_be_parametrized_gives_the_whole_meshs_qu
     assert topology["closed"] and topology["manifold_edges"] and out.report["flipped_triangles"] == 0
     valence = np.bincount(out.quads.ravel(), minlength=len(out.vertices))
     assert sorted(valence[valence != 4]) == [3] * 8
+
+
+def test_halves_that_cannot_be_welded_give_quads_from_the_field_without_the_plane(monkeypatch):
+    """The mirror-averaged field leaves poles on the plane unsplit (the half takes them on its border); the
+    asymmetric quad mesh made instead must not follow it."""
+    import core.quadrangulate.symmetric as symmetric
+    from core.errors import MeshError
+
+    def refuse(*args, **kwargs):
+        raise MeshError("symmetry_failed", "The halves could not be welded.")
+
+    monkeypatch.setattr(symmetric, "mirror_weld", refuse)
+    out = run(_capped_cylinder(), FieldRequest("curvature"), QuadRequest(symmetry="x"))  # a plane through the axis
+    assert not out.report["symmetry"]["enforced"] and "could not be welded" in out.report["symmetry"]["reason"]
+    assert _indices(out.field) == [0.25] * 8
+    assert out.report["flipped_triangles"] == 0
+    valence = np.bincount(out.quads.ravel(), minlength=len(out.vertices))
+    assert sorted(valence[valence != 4]) == [3] * 8
