@@ -275,26 +275,44 @@ def mirrored_field(mesh: TriMesh, ff: FrameField, plane: MirrorPlane) -> FrameFi
     return averaged
 
 
+#: a symmetric quad mesh whose parametrization folds more than this share of the triangles is compared with the
+#: asymmetric one (bodies fold a few hundredths of a percent; a poor mirrored layout of a CAD part several percent)
+MAX_SYMMETRIC_FLIPPED_SHARE = 0.01
+
+
 def _quadrangulate(mesh: TriMesh, ff: FrameField, request: QuadRequest, symmetry: SymmetryOutcome,
                    unmirrored: Callable[[], FrameField]):
     """The quad mesh and the field it follows: mirror-symmetric where a plane was found. Where the half cannot be
     parametrized or the halves cannot be welded, the asymmetric one from ``unmirrored()`` (the field as it is without
-    the plane, whose poles on the plane are split: the mirror-averaged field leaves them to the half); the reason
-    goes in ``symmetry``."""
+    the plane, whose poles on the plane are split: the mirror-averaged field leaves them to the half); where the
+    half folds more than MAX_SYMMETRIC_FLIPPED_SHARE of its triangles, the asymmetric one if it folds fewer. The
+    reason goes in ``symmetry``."""
     from core.quadrangulate import quadrangulate
     from core.quadrangulate.symmetric import quadrangulate_symmetric
 
     sizes = {"scale": request.scale, "target_faces": request.target_faces, "time_limit": request.time_limit}
-    if symmetry.plane is not None:
-        try:
-            return quadrangulate_symmetric(mesh, ff, symmetry.plane, **sizes), ff
-        except MeshError as exc:
-            if exc.code == "parametrization_failed":
-                symmetry.reason = f"symmetry not enforced: the half could not be parametrized, the whole mesh was ({exc.detail})"
-            elif exc.code in ("symmetry_failed", "no_symmetric_half"):
-                symmetry.reason = f"symmetry not enforced: {exc.detail}"
-            else:
-                raise
-            symmetry.plane = None
-            ff = unmirrored()
-    return quadrangulate(mesh, ff, **sizes), ff
+    if symmetry.plane is None:
+        return quadrangulate(mesh, ff, **sizes), ff
+    try:
+        mirrored = quadrangulate_symmetric(mesh, ff, symmetry.plane, **sizes)
+    except MeshError as exc:
+        if exc.code == "parametrization_failed":
+            reason = f"the half could not be parametrized, the whole mesh was ({exc.detail})"
+        elif exc.code in ("symmetry_failed", "no_symmetric_half"):
+            reason = exc.detail
+        else:
+            raise
+        symmetry.reason, symmetry.plane = f"symmetry not enforced: {reason}", None
+        ff = unmirrored()
+        return quadrangulate(mesh, ff, **sizes), ff
+    flipped = int(mirrored.report["flipped_triangles"])
+    if flipped <= MAX_SYMMETRIC_FLIPPED_SHARE * 2 * mirrored.report["mirror"]["half_faces"]:
+        return mirrored, ff
+    whole_ff = unmirrored()
+    whole = quadrangulate(mesh, whole_ff, **sizes)
+    if int(whole.report["flipped_triangles"]) >= flipped:
+        return mirrored, ff
+    symmetry.reason = (f"symmetry not enforced: the mirrored half folded {flipped} triangles, the whole mesh "
+                       f"{int(whole.report['flipped_triangles'])}")
+    symmetry.plane = None
+    return whole, whole_ff

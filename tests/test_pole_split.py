@@ -106,3 +106,16 @@ def test_halves_that_cannot_be_welded_give_quads_from_the_field_without_the_plan
     assert out.report["flipped_triangles"] == 0
     valence = np.bincount(out.quads.ravel(), minlength=len(out.vertices))
     assert sorted(valence[valence != 4]) == [3] * 8
+
+
+def test_a_mirrored_half_that_folds_gives_way_to_the_whole_mesh_when_that_folds_less():
+    """An 80-face icosphere as trimesh writes it: its mirrored half folds 2 of its 40 triangles, the whole mesh none."""
+    from core.mesh import load
+
+    mesh = load(trimesh.creation.icosphere(subdivisions=1).export(file_type="obj").encode(), "obj")
+    assert find_symmetry(mesh, "auto").plane is not None
+    out = run(mesh, FieldRequest("curvature"), QuadRequest(symmetry="auto"))
+    symmetry = out.report["symmetry"]
+    assert not symmetry["enforced"] and symmetry["reason"].startswith("symmetry not enforced: the mirrored half folded")
+    assert out.report["flipped_triangles"] == 0
+    assert out.quality["topology"]["closed"] and out.quality["topology"]["manifold_edges"]
