@@ -227,15 +227,18 @@ def test_tiny_meshes_give_a_quad_or_a_clear_error():
 
 
 def test_a_map_collapsed_onto_a_line_is_refused_not_traced():
-    """A 16-sided needle with one band of 5:0.004 triangles: the map collapses into a thin strip
-    millions of grid units long, which the extractor would trace for ever."""
+    """A 16-sided needle with one band of 5:0.004 triangles, along a field that keeps its caps' index +1 poles:
+    the map collapses into a thin strip millions of grid units long, which the extractor would trace for ever.
+    With the poles split into quarter cones, the same needle gets a closed quad mesh."""
     import trimesh
 
     needle = trimesh.creation.cylinder(radius=0.01, height=5.0, sections=16)
     mesh = validate(np.asarray(needle.vertices), np.asarray(needle.faces))
     with pytest.raises(MeshError) as err:
-        quadrangulate(mesh, curvature_field(mesh), target_faces=500)
+        quadrangulate(mesh, curvature_field(mesh, split_poles=False), target_faces=500)
     assert err.value.code == "parametrization_failed" and "collapsed" in err.value.detail
+    result = quadrangulate(mesh, curvature_field(mesh), target_faces=500)
+    assert result.report["checks"]["closed"] and result.report["flipped_triangles"] == 0
 
 
 @pytest.mark.slow

@@ -1,6 +1,7 @@
 """Stage 7: clean-up and checks of the extracted quads.
 
-Unused vertices dropped, quads with a repeated vertex dropped (counted), orientation made to
+Unused vertices dropped, quads with a repeated vertex dropped (counted), doublets merged
+(core.quadrangulate.doublets), orientation made to
 agree with the input surface's normals, vertices projected back onto the input triangles,
 detached fragments dropped (core.quadrangulate.fragments), holes the extractor left closed with
 quads (core.quadrangulate.holes), and a topology report (manifold, closed, consistently oriented,
@@ -13,6 +14,7 @@ import numpy as np
 
 from core.mesh import MeshError
 from core.mesh.quadmesh import face_components, topology_report
+from core.quadrangulate.doublets import dissolve_doublets
 from core.quadrangulate.fragments import drop_fragments
 from core.quadrangulate.holes import fill_holes
 
@@ -67,7 +69,7 @@ def clean(tri_vertices: np.ndarray, tri_faces: np.ndarray, vertices: np.ndarray,
     srt = np.sort(quads, axis=1)
     degenerate = (srt[:, 1:] == srt[:, :-1]).any(axis=1)
     report["degenerate_quads_dropped"] = int(degenerate.sum())
-    quads = quads[~degenerate]
+    quads, report["doublets_dissolved"] = dissolve_doublets(quads[~degenerate], len(vertices))
     if len(quads) == 0:
         return np.zeros((0, 3)), np.zeros((0, 4), dtype=np.int64), {**report, "projected_max_distance": 0.0, "reoriented_quads": 0}
     used, inverse = np.unique(quads, return_inverse=True)

@@ -29,6 +29,7 @@ from core.mesh.mirror_plane import MirrorPlane
 from core.mesh.quadmesh import boundary_vertices, irregular_vertices, topology_report
 from core.mesh.trimesh import TriMesh, median_edge_length
 from core.quadrangulate import QuadResult, quadrangulate
+from core.quadrangulate.doublets import without_doublets
 from core.quadrangulate.jacobian import global_scale, line_offsets
 
 #: boundary vertices of the half this close to the plane (share of the median quad edge) are welded
@@ -133,6 +134,7 @@ def quadrangulate_symmetric(
     vertices, quads, topology, holes = weld.vertices, weld.quads, weld.topology, None
     if gap:
         vertices, quads, holes, topology = _with_gaps_filled(mesh, vertices, quads)
+    vertices, quads, welded_doublets = without_doublets(vertices, quads)  # a valence-1 corner of the half on the plane
     report = dict(result.report)
     irregular = irregular_vertices(quads, len(vertices))
     report.update(
@@ -146,7 +148,8 @@ def quadrangulate_symmetric(
         checks={**report["checks"], **topology},
         timings={**report["timings"], "mirror": round(time.perf_counter() - t, 4)},
         mirror={"half_faces": int(half.mesh.num_faces), "half_quads": int(len(result.quads)), "welded_vertices": weld.welded_vertices,
-                "attempts": attempts, "gaps_filled": 0 if holes is None else holes["holes_filled"]},
+                "attempts": attempts, "gaps_filled": 0 if holes is None else holes["holes_filled"],
+                "doublets_dissolved": welded_doublets},
     )
     return QuadResult(vertices, quads, report)
 
