@@ -20,9 +20,6 @@ from core.linalg import ldl_kernels as kernels
 #: columns of B per forward substitution in :meth:`Factor.inverse_form` (they share each pass
 #: over L; wider blocks reach more rows)
 INVERSE_FORM_BLOCK = 24
-#: rows of Z that at least this share of the column blocks reach (the separators near the elimination tree's
-#: root) are multiplied as one dense matrix; the others, each reached by a few blocks, as a sparse one
-DENSE_ROW_SHARE = 0.5
 
 
 def nested_dissection(A: sp.csr_matrix) -> np.ndarray:
@@ -86,8 +83,9 @@ class Factor:
         ``after_block()`` is called after each block of columns (a time-limit check).
         """
         m = B.shape[1]
+        out = np.zeros((m, m))
         if self.n == 0 or m == 0:
-            return np.zeros((m, m))
+            return out
         if self._parent is None:
             self._parent = kernels.elimination_tree(self._Lp, self._Li, self.n)
         Bperm = sp.csc_matrix(B)[self._perm].tocsc()
@@ -104,36 +102,19 @@ class Factor:
             rows_of.append(rows)
             z_of.append(kernels.forward_on_rows(self._Lp, self._Li, self._Lx, Bp, Bi, Bx, first, rows, work[k]))
             after_block()
-        return _scaled_gram(rows_of, z_of, starts, self._Dinv, m)
-
-
-def _scaled_gram(rows_of: list[np.ndarray], z_of: list[np.ndarray], starts: list[int], d_inv: np.ndarray, m: int) -> np.ndarray:
-    """Zᵀ D⁻¹ Z (m, m) from Z's column blocks: block b is ``z_of[b]`` (len(rows_of[b]), k) on the sorted rows
-    ``rows_of[b]`` and the columns from ``starts[b]``.
-
-    A row near the elimination tree's root is in nearly every block's reach, and one far from it in a few.
-    So the rows most blocks reach make one dense (rows, m) matrix for a single BLAS product, and the rest one
-    sparse matrix whose product costs only its few entries per row. The blocks are freed as they are copied.
-    """
-    n = len(d_inv)
-    reached = np.bincount(np.concatenate(rows_of), minlength=n)
-    dense_rows = np.nonzero(reached >= DENSE_ROW_SHARE * len(rows_of))[0]
-    dense_at = np.full(n, -1, np.int64)
-    dense_at[dense_rows] = np.arange(len(dense_rows))
-    dense = np.zeros((len(dense_rows), m))
-    rows_s, cols_s, vals_s = [], [], []
-    for b in range(len(z_of)):
-        rows, z = rows_of[b], z_of[b]
-        cols = np.arange(starts[b], starts[b] + z.shape[1])
-        in_dense = dense_at[rows] >= 0
-        dense[dense_at[rows[in_dense]][:, None], cols] = z[in_dense]
-        sparse_rows = rows[~in_dense]
-        rows_s.append(np.repeat(sparse_rows, len(cols)))
-        cols_s.append(np.tile(cols, len(sparse_rows)))
-        vals_s.append(z[~in_dense].ravel())
-        z_of[b] = None
-    Z = sp.csr_matrix((np.concatenate(vals_s), (np.concatenate(rows_s), np.concatenate(cols_s))), shape=(n, m))
-    del rows_s, cols_s, vals_s
-    out = (Z.T @ (sp.diags(d_inv) @ Z)).toarray()  # D⁻¹ on one side: pivots need not be positive
-    out += dense.T @ (dense * d_inv[dense_rows][:, None])
-    return 0.5 * (out + out.T)
+        position = np.full(self.n, -1, np.int64)
+        for a, first_a in enumerate(starts):
+            position[rows_of[a]] = np.arange(len(rows_of[a]))
+            scaled = z_of[a] * self._Dinv[rows_of[a]][:, None]  # D⁻¹ on one side: pivots need not be positive
+            sa = slice(first_a, first_a + z_of[a].shape[1])
+            for b in range(a + 1):
+                pos = position[rows_of[b]]
+                common = np.nonzero(pos >= 0)[0]
+                block = scaled[pos[common]].T @ z_of[b][common]
+                if b == a:
+                    block = 0.5 * (block + block.T)
+                sb = slice(starts[b], starts[b] + z_of[b].shape[1])
+                out[sa, sb] = block
+                out[sb, sa] = block.T
+            position[rows_of[a]] = -1
+        return out
