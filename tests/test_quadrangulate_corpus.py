@@ -307,10 +307,11 @@ def test_corpus_input_gives_a_valid_quad_mesh_or_a_clear_error(name):
 def test_a_blown_up_parametrization_is_refused_with_its_cause(monkeypatch):
     # the principal-direction field of a capsule turns once around each pole (index +1, a
     # valence-0 cone): the seamless map folds and the error says why instead of extracting millions of quads.
-    # The curvature field splits such poles; without its re-solves it keeps them.
+    # The curvature field splits such poles (its re-solves, then core.fields.pole_split); without both it keeps them.
     import core.fields.curvature
 
     monkeypatch.setattr(core.fields.curvature, "MAX_SPLIT_ROUNDS", 0)
+    monkeypatch.setattr(core.fields.curvature, "spread_poles", lambda mesh, field, *args: field)
     row = run_case("capsule/curvature")
     assert row.get("error") == "parametrization_failed", row
     assert "2 singularities of index ±1" in row["detail"]
