@@ -39,6 +39,8 @@ FREE_FACTOR = 0.01
 FREE_RINGS = 2
 #: solves, each after choosing every face's quarter turn k_f anew
 ROUNDS = 3
+#: sources whose distances are found together in the cone assignment (a dense (chunk, vertices) array each)
+ASSIGN_CHUNK = 16
 #: conjugate-gradient tolerance (relative residual) and step limit of each solve
 SOLVE_TOLERANCE = 1e-8
 SOLVE_STEPS = 2000
@@ -77,7 +79,7 @@ def relocate_cones(mesh: TriMesh, ff: FrameField, targets: np.ndarray, target_in
     pairs = _assign(graph, sources, sinks, reach)
     if not pairs:
         return ff, ConeMove(moved=0, left=len(sources))
-    steps = np.concatenate([np.stack([path[:-1], path[1:]], 1) for path in (np.asarray(_path(pred, a, b)) for a, b, pred in pairs)])
+    steps = np.concatenate([np.stack([path[:-1], path[1:]], 1) for _, _, path in pairs])
     lo, hi = steps.min(axis=1), steps.max(axis=1)
     k = np.searchsorted(ends[:, 0] * len(V) + ends[:, 1], lo * len(V) + hi)  # the interior edge of each step
     turns = np.zeros(len(m.edge), np.int64)  # quarter turns added to r_e
@@ -121,16 +123,28 @@ def _charges(index4: np.ndarray, targets: np.ndarray, target_index4: np.ndarray)
 
 
 def _assign(graph: sp.csr_matrix, sources: np.ndarray, sinks: np.ndarray, reach: float) -> list[tuple[int, int, np.ndarray]]:
-    """(source, sink, predecessors from source) pairs of least total path length, each within ``reach``."""
+    """(source, sink, path of vertices from source to sink) pairs of least total path length, each within ``reach``.
+
+    The distances are found ASSIGN_CHUNK sources at a time and only those to the sinks kept, and the paths
+    again for the assigned sources alone: dijkstra's outputs are dense (sources, vertices) arrays, hundreds
+    of megabytes for all of a 200k-face body's cones at once.
+    """
     if len(sources) == 0 or len(sinks) == 0:
         return []
     uniq, inv = np.unique(sources, return_inverse=True)
-    dist, pred = dijkstra(graph, indices=uniq, limit=reach, return_predecessors=True)
-    cost = dist[inv][:, sinks]
+    to_sinks = np.concatenate([dijkstra(graph, indices=uniq[k:k + ASSIGN_CHUNK], limit=reach)[:, sinks]
+                               for k in range(0, len(uniq), ASSIGN_CHUNK)])
+    cost = to_sinks[inv]
     big = 10.0 * reach
     cost = np.where(np.isfinite(cost), cost, big)
     rows, cols = linear_sum_assignment(cost)
-    return [(int(sources[i]), int(sinks[j]), pred[inv[i]]) for i, j in zip(rows, cols) if cost[i, j] < big]
+    pairs = []
+    for i, j in zip(rows, cols):
+        if cost[i, j] < big:
+            a, b = int(sources[i]), int(sinks[j])
+            _, pred = dijkstra(graph, indices=a, limit=reach, return_predecessors=True)
+            pairs.append((a, b, np.asarray(_path(pred, a, b))))
+    return pairs
 
 
 def _path(pred: np.ndarray, a: int, b: int) -> list[int]:
