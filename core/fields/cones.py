@@ -127,7 +127,8 @@ def _assign(graph: sp.csr_matrix, sources: np.ndarray, sinks: np.ndarray, reach:
 
     The distances are found ASSIGN_CHUNK sources at a time and only those to the sinks kept, and the paths
     again for the assigned sources alone: dijkstra's outputs are dense (sources, vertices) arrays, hundreds
-    of megabytes for all of a 200k-face body's cones at once.
+    of megabytes for all of a 200k-face body's cones at once. A source sending several units (a pole) is
+    searched once.
     """
     if len(sources) == 0 or len(sinks) == 0:
         return []
@@ -138,13 +139,9 @@ def _assign(graph: sp.csr_matrix, sources: np.ndarray, sinks: np.ndarray, reach:
     big = 10.0 * reach
     cost = np.where(np.isfinite(cost), cost, big)
     rows, cols = linear_sum_assignment(cost)
-    pairs = []
-    for i, j in zip(rows, cols):
-        if cost[i, j] < big:
-            a, b = int(sources[i]), int(sinks[j])
-            _, pred = dijkstra(graph, indices=a, limit=reach, return_predecessors=True)
-            pairs.append((a, b, np.asarray(_path(pred, a, b))))
-    return pairs
+    chosen = [(int(sources[i]), int(sinks[j])) for i, j in zip(rows, cols) if cost[i, j] < big]
+    pred_of = {a: dijkstra(graph, indices=a, limit=reach, return_predecessors=True)[1] for a in {a for a, _ in chosen}}
+    return [(a, b, np.asarray(_path(pred_of[a], a, b))) for a, b in chosen]
 
 
 def _path(pred: np.ndarray, a: int, b: int) -> list[int]:

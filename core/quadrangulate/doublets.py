@@ -61,7 +61,5 @@ def without_doublets(vertices: np.ndarray, quads: np.ndarray) -> tuple[np.ndarra
     quads, dissolved = dissolve_doublets(quads, len(vertices))
     if dissolved == 0:
         return vertices, quads, 0
-    used = np.zeros(len(vertices), dtype=bool)
-    used[quads.ravel()] = True
-    renumber = np.cumsum(used) - 1
-    return vertices[used], renumber[quads], dissolved
+    used, inverse = np.unique(quads, return_inverse=True)
+    return vertices[used], inverse.reshape(-1, 4), dissolved
