@@ -4,6 +4,7 @@ import pytest
 import scipy.sparse as sp
 
 from core.linalg.cholesky import INVERSE_FORM_BLOCK, Factor
+from core.quadrangulate import rounding
 from core.quadrangulate.rounding import solve_perturbed
 
 
@@ -75,6 +76,22 @@ def test_woodbury_update_matches_solving_the_changed_system(spd):
     w = rng.integers(-3, 4, size=6).astype(float)
     z = solve_perturbed(Factor(K[:n_y, :n_y]), K, dK, rhs, n_y, w)
     A = (K + dK).toarray()
+    y = np.linalg.solve(A[:n_y, :n_y], rhs[:n_y] - A[:n_y, n_y:] @ w)
+    np.testing.assert_allclose(z[:n_y], y, rtol=1e-8, atol=1e-9)
+    np.testing.assert_array_equal(z[n_y:], w)
+
+
+def test_a_perturbation_of_most_rows_is_solved_by_a_new_factor(spd):
+    """solve_perturbed where dK touches more rows than the Woodbury update is cheap for: the same exact solution."""
+    rng = np.random.default_rng(7)
+    n_y = spd.shape[0] - 6
+    rows = np.arange(0, n_y, 2)  # half the rows, far above WOODBURY_MAX_SHARE
+    assert len(rows) > rounding.WOODBURY_MAX_SHARE * n_y
+    dK = sp.csr_matrix((rng.uniform(1.0, 5.0, len(rows)), (rows, rows)), shape=spd.shape)
+    rhs = rng.normal(size=spd.shape[0])
+    w = rng.integers(-3, 4, size=6).astype(float)
+    z = solve_perturbed(Factor(spd[:n_y, :n_y]), spd, dK, rhs, n_y, w)
+    A = (spd + dK).toarray()
     y = np.linalg.solve(A[:n_y, :n_y], rhs[:n_y] - A[:n_y, n_y:] @ w)
     np.testing.assert_allclose(z[:n_y], y, rtol=1e-8, atol=1e-9)
     np.testing.assert_array_equal(z[n_y:], w)

@@ -21,6 +21,10 @@ BATCH_FRACTION = 0.125
 MAX_SCHUR_UNKNOWNS = 1200
 #: cone moves solved together in the flip repair (one solve with this many right-hand sides)
 TRIAL_BATCH = 4
+#: a perturbation touching more rows than this (or than WOODBURY_MAX_SHARE of the unknowns) is solved by a new
+#: factor: the Woodbury update's dense block grows as rows³ (5371 rows of a 10k system: 13 s, a new factor 0.1 s)
+WOODBURY_MAX_ROWS = 1000
+WOODBURY_MAX_SHARE = 0.05
 
 
 def reduce_system(S: sp.csr_matrix, M: sp.csr_matrix, r: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -184,12 +188,15 @@ def solve_perturbed(factor: Factor, K: sp.csr_matrix, dK: sp.csr_matrix, rhs: np
     dK touches few rows R, so (K_yy + dK_RR)⁻¹ follows from the factor exactly (Woodbury, in
     the form that needs no inverse of dK_RR): x = x₀ − K_yy⁻¹ E (C (I + G C)⁻¹ x₀[R]) with
     x₀ = K_yy⁻¹ b, C = dK_RR, G = (K_yy⁻¹)_RR from the factor's sparse forward substitutions and
-    E scattering into R: two solves, against one per iteration of an iterative solver.
+    E scattering into R: two solves, against one per iteration of an iterative solver. Where dK touches more
+    rows than WOODBURY_MAX_ROWS (or WOODBURY_MAX_SHARE of them), K_yy + dK_yy is factorised anew instead.
     """
     b = rhs[:n_y] - (K[:n_y, n_y:] + dK[:n_y, n_y:]) @ w
-    x = factor.solve(b)
     local = sp.csr_matrix(dK[:n_y, :n_y])
     rows = np.unique(local.nonzero()[0])
+    if len(rows) > min(WOODBURY_MAX_ROWS, WOODBURY_MAX_SHARE * n_y):
+        return np.concatenate([Factor(K[:n_y, :n_y] + local).solve(b), w])
+    x = factor.solve(b)
     if len(rows):
         C = local[rows][:, rows].toarray()
         G = factor.inverse_form(sp.csc_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(n_y, len(rows))))
