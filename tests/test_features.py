@@ -95,3 +95,38 @@ def test_quads_keep_the_creases(build, tolerance, max_hausdorff):
     dist = np.linalg.norm(pts[:, None] - (a[None] + s[..., None] * ab[None]), axis=-1).min(1)
     assert dist.max() < tolerance * mesh.bbox_diagonal()
     assert hausdorff(mesh.vertices, mesh.faces, QV, Q)["quad_to_input"] < max_hausdorff
+
+
+def _coarse_box():
+    """A box as a CAD exporter writes it: 12 triangles, every crease a single edge from corner to corner."""
+    box = trimesh.creation.box((1.0, 0.6, 0.3))
+    return np.asarray(box.vertices), np.asarray(box.faces)
+
+
+def test_the_single_edge_creases_of_a_coarse_box_are_creases():
+    mesh, topo, creases = _creases(*_coarse_box())
+    assert len(creases) == 12
+    e = mesh.vertices[topo.edges[creases]]
+    assert (np.isclose(np.abs(e) / np.array([0.5, 0.3, 0.15]), 1.0).sum(axis=-1) >= 2).all()
+
+
+def test_short_corner_to_corner_chains_between_curved_faces_are_not_creases():
+    """The box's faces bent by a few degrees (each split at a raised midpoint): its two-edge chains still run from
+    corner to corner, but between curved faces, as a finger's tip has them, so they are not creases."""
+    V, F = _coarse_box()
+    box = trimesh.Trimesh(V, F, process=False).subdivide()
+    V = np.asarray(box.vertices).copy()
+    on_face_middle = (np.isclose(np.abs(V) / np.array([0.5, 0.3, 0.15]), 1.0).sum(axis=1) == 1)
+    V[on_face_middle] *= 1.03
+    mesh, topo, creases = _creases(V, np.asarray(box.faces))
+    assert len(creases) == 0
+
+
+def test_a_coarse_box_keeps_its_shape():
+    """Quad edges along the single-edge creases: the quad mesh is the box, not a box with its edges cut off. The
+    eight creases of length 1 and 0.6 get iso-lines; the four of 0.3, under two quad edges (1/6), do not need one."""
+    mesh, topo, creases = _creases(*_coarse_box())
+    result = quadrangulate(mesh, curvature_field(mesh))
+    assert result.report["parametrization"]["aligned_crease_edges"] == 8
+    assert result.report["flipped_triangles"] == 0
+    assert hausdorff(mesh.vertices, mesh.faces, result.vertices, result.quads)["two_sided"] < 1e-3  # of the diagonal

@@ -30,6 +30,8 @@ MIN_EXPECTED_QUADS = 0.25
 MAX_EXPECTED_QUADS = 20_000_000
 #: a crease gets an iso-line when the field is this close to its direction on both sides
 CREASE_ALIGN_DEG = 15.0
+#: a crease chain from corner to corner gets an iso-line where it is at least this many quad edges long
+CORNERED_CREASE_QUADS = 2.0
 #: re-solves with flipped triangles stiffened (each an exact low-rank update of the factor; they
 #: stop when a round lowers the flips no further), and the stiffening factor per round
 FLIP_ROUNDS = 4
@@ -142,7 +144,9 @@ def _target_frames(mesh: TriMesh, ff: FrameField, scale, target_faces, report: d
     report.update(counts)
     ef = topo.edge_faces
     bnd_edges = np.nonzero((ef < 0).any(axis=1))[0]
-    creases = aligned_creases(V, topo, frames, A)
+    rough_edge = np.sqrt(frames.area.sum() * jacobian.global_scale(A, frames.area, target_faces, scale) ** 2
+                         / max(jacobian.expected_quads(A, frames.area), 1e-300))
+    creases = aligned_creases(V, topo, frames, A, CORNERED_CREASE_QUADS * rough_edge)
     report["aligned_crease_edges"] = int(len(creases))
     iso_edges = np.concatenate([bnd_edges, creases])
     iso_faces = np.concatenate([np.stack([ef[bnd_edges].max(axis=1), np.full(len(bnd_edges), -1)], 1), ef[creases]])
@@ -218,11 +222,12 @@ def _stiffen_flips(system: SeamlessSystem, terms: _Energy, factor: Factor, K: sp
     return uv, flips
 
 
-def aligned_creases(V: np.ndarray, topo: EdgeTopology, frames, A: np.ndarray) -> np.ndarray:
+def aligned_creases(V: np.ndarray, topo: EdgeTopology, frames, A: np.ndarray, min_cornered_length: float) -> np.ndarray:
     """Crease edges (core.mesh.features) that the field follows in both faces, within CREASE_ALIGN_DEG,
-    where at least MIN_CHAIN_EDGES of their chain do: they get integer iso-lines, so quads keep
-    the crease instead of cutting it (a few stray aligned edges on a smooth surface do not)."""
-    creases, chain = crease_chains(V, topo, frames)
+    where at least MIN_CHAIN_EDGES of their chain do, or all of a chain that runs from corner to corner: they
+    get integer iso-lines, so quads keep the crease instead of cutting it (a few stray aligned edges on a
+    smooth surface do not); a chain from corner to corner must be ``min_cornered_length`` long."""
+    creases, chain, cornered = crease_chains(V, topo, frames, min_cornered_length)
     if len(creases) == 0:
         return creases
     ok = np.ones(len(creases), dtype=bool)
@@ -231,7 +236,8 @@ def aligned_creases(V: np.ndarray, topo: EdgeTopology, frames, A: np.ndarray) ->
         offset = jacobian.line_offsets(A, faces, edge_directions(V, topo, frames, creases, faces))
         ok &= np.abs(offset) < np.radians(CREASE_ALIGN_DEG)
     aligned_per_chain = np.bincount(chain[ok], minlength=int(chain.max()) + 1)
-    return creases[ok & (aligned_per_chain[chain] >= MIN_CHAIN_EDGES)]
+    whole = aligned_per_chain == np.bincount(chain, minlength=len(aligned_per_chain))
+    return creases[ok & ((aligned_per_chain[chain] >= MIN_CHAIN_EDGES) | (cornered & whole[chain]))]
 
 
 def alignment_weights(F: np.ndarray, singular: np.ndarray) -> np.ndarray:
