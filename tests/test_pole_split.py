@@ -108,11 +108,19 @@ def test_halves_that_cannot_be_welded_give_quads_from_the_field_without_the_plan
     assert sorted(valence[valence != 4]) == [3] * 8
 
 
-def test_a_mirrored_half_that_folds_gives_way_to_the_whole_mesh_when_that_folds_less():
-    """An 80-face icosphere as trimesh writes it: its mirrored half folds 2 of its 40 triangles, the whole mesh none."""
-    from core.mesh import load
+def _wine_glass():
+    """A revolved wine glass with a bowl wall of 0.02 (5504 triangles): its mirrored half folds hundreds of
+    triangles at the rim, the whole mesh none."""
+    bowl_z = np.linspace(1.0, 2.0, 20)
+    bowl_r = 0.05 + 0.55 * np.sin(np.pi * (bowl_z - 1.0) / 1.6)
+    outside = [(0, 0), (0.6, 0), (0.6, 0.04), (0.08, 0.1), (0.05, 0.3), (0.05, 1.0), *zip(bowl_r[1:], bowl_z[1:])]
+    inside = [(r - 0.02, z) for r, z in zip(bowl_r[::-1], bowl_z[::-1]) if r > 0.02][:-1] + [(0, 1.05)]
+    glass = trimesh.creation.revolve(np.array(outside + inside), sections=64)
+    return validate(np.asarray(glass.vertices), np.asarray(glass.faces))
 
-    mesh = load(trimesh.creation.icosphere(subdivisions=1).export(file_type="obj").encode(), "obj")
+
+def test_a_mirrored_half_that_folds_gives_way_to_the_whole_mesh_when_that_folds_less():
+    mesh = _wine_glass()
     assert find_symmetry(mesh, "auto").plane is not None
     out = run(mesh, FieldRequest("curvature"), QuadRequest(symmetry="auto"))
     symmetry = out.report["symmetry"]

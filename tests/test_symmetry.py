@@ -256,3 +256,38 @@ def test_a_plane_in_json_has_no_negative_zeros():
     plane = MirrorPlane(np.array([-1e-12, 1.0, -0.0]), -3e-11).to_json()
     assert plane == {"normal": [0.0, 1.0, 0.0], "offset": 0.0}
     assert "-0" not in json.dumps(plane) and "-0" not in " ".join(f"{x:.3g}" for x in plane["normal"])
+
+
+def _uv_sphere() -> TriMesh:
+    """A UV sphere (poles on z), mirror-symmetric in z = 0: the plane crosses it along the equator."""
+    import trimesh
+
+    sphere = trimesh.creation.uv_sphere(count=[16, 16]).subdivide().subdivide()
+    return TriMesh(np.asarray(sphere.vertices), np.asarray(sphere.faces))
+
+
+def test_a_field_that_crosses_the_plane_at_a_slant_is_solved_again_along_it():
+    """The sphere's smoothest field crosses the equator at 40°; mirror-averaged it would sit at 45°, a cross that
+    is its own mirror image too but makes the half's rows meet the plane through 3/5 pairs."""
+    from core.fields.curvature import MAX_PLANE_OFFSET_DEG, cross_offset_deg, curvature_field, plane_directions
+
+    mesh = _uv_sphere()
+    plane = MirrorPlane(np.array([0.0, 0.0, 1.0]), 0.0)
+    crossing, along = plane_directions(mesh, mesh.frames, plane)
+    assert len(crossing) == 256  # the two rows of triangles along the equator
+    assert np.median(cross_offset_deg(curvature_field(mesh).local_u[crossing], along)) > MAX_PLANE_OFFSET_DEG
+    mirrored = curvature_field(mesh, mirror=plane)
+    assert cross_offset_deg(mirrored.local_u[crossing], along).max() < 2.0
+    assert sorted(s["index"] for s in mirrored.singularities) == [0.25] * 8
+
+
+@pytest.mark.slow
+def test_a_sphere_cut_at_its_equator_gets_a_symmetric_layout_without_a_seam_at_the_plane():
+    """Eight cones, four around each pole, and no row of 3/5 pairs along the equator (a 45° field there gave 136)."""
+    out = run(_uv_sphere(), FieldRequest("curvature"), QuadRequest(symmetry="auto"))
+    assert out.report["symmetry"]["enforced"]
+    assert out.report["flipped_triangles"] == 0
+    irregular = valences(out.quads, len(out.vertices)) != 4
+    assert irregular.sum() == 8 and (np.abs(out.vertices[irregular, 2]) > 0.9).all()
+    topo = out.quality["topology"]
+    assert topo["closed"] and topo["manifold_edges"] and topo["euler_characteristic"] == 2

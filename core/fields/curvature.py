@@ -44,6 +44,12 @@ SIZE_GRADATION = 1.3
 MAX_SPLIT_ROUNDS = 4
 #: radius (in target edge lengths) of the ring a pole that stays is split onto, where no boundary or crease is nearer
 POLE_RING_EDGES = 3.0
+#: where the field crosses a mirror plane more than this far (median) from the plane's line, it is solved again
+#: following that line: mirror-averaged, a cross beyond 22.5° from the line turns to 45°, a cross that is its own
+#: mirror image too but meets the half's border on the plane through a row of 3/5 pairs
+MAX_PLANE_OFFSET_DEG = 22.5
+#: a vertex within this share of the bounding-box diagonal of a mirror plane lies on it
+PLANE_TOLERANCE = 1e-9
 #: radius (in mean input edge lengths) of the first freed region; it doubles with each round
 SPLIT_RADIUS = 3.0
 
@@ -149,6 +155,25 @@ def constrained_directions(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology
     return faces, edge_directions(mesh.vertices, topo, frames, np.concatenate([boundary, creases, creases]), faces)
 
 
+def plane_directions(mesh: TriMesh, frames: FaceFrames, plane: MirrorPlane) -> tuple[np.ndarray, np.ndarray]:
+    """(faces, directions) of the faces the mirror plane crosses, each along its line through the face.
+
+    The symmetric quad mesh is the quad mesh of one half, whose cut along the plane must be an iso-line
+    (see MAX_PLANE_OFFSET_DEG: a sphere cut at its equator). A face crosses the plane where it has vertices
+    on both sides, or an edge in it (within PLANE_TOLERANCE of the diagonal); faces lying in the plane have
+    no such line and are left out.
+    """
+    d = plane.signed_distance(mesh.vertices)[mesh.faces]
+    tolerance = PLANE_TOLERANCE * mesh.bbox_diagonal()
+    on = np.abs(d) <= tolerance
+    line = np.cross(np.broadcast_to(plane.normal, frames.n.shape), frames.n)
+    length = np.linalg.norm(line, axis=1)
+    crossing = ((d < -tolerance).any(axis=1) & (d > tolerance).any(axis=1)) | (on.sum(axis=1) == 2)
+    faces = np.nonzero(crossing & (length > 1e-6))[0]
+    t = line[faces] / length[faces, None]
+    return faces, np.stack([(t * frames.x[faces]).sum(1), (t * frames.y[faces]).sum(1)], axis=1)
+
+
 def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology, h: float) -> np.ndarray:
     """Per-face edge length: ``h``, or less next to edges where the surface turns sharply.
 
@@ -205,10 +230,33 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles
                             f"times the mesh's diagonal ({diagonal:.3g}); no quad of the mesh can be that long.")
     h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
     frames = mesh.frames
+    faces, directions = constrained_directions(mesh, frames, mesh.topology)
+    field = _followed_field(mesh, h, faces, directions, split_poles, mirror)
+    if mirror is None:
+        return field
+    on_plane, along_plane = plane_directions(mesh, frames, mirror)
+    if len(on_plane) == 0 or np.median(cross_offset_deg(field.local_u[on_plane], along_plane)) <= MAX_PLANE_OFFSET_DEG:
+        return field
+    free = ~np.isin(on_plane, faces)
+    return _followed_field(mesh, h, np.concatenate([faces, on_plane[free]]), np.concatenate([directions, along_plane[free]]),
+                           split_poles, mirror)
+
+
+def cross_offset_deg(local_u: np.ndarray, along: np.ndarray) -> np.ndarray:
+    """Per face: how far the cross of ``local_u`` (k,2) is turned from the one along ``along`` (k,2), 0° to 45°."""
+    cos = np.abs((local_u * along).sum(1)) / np.maximum(np.linalg.norm(local_u, axis=1) * np.linalg.norm(along, axis=1), 1e-300)
+    turn = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
+    return np.minimum(turn, 90.0 - turn)
+
+
+def _followed_field(mesh: TriMesh, h: float, faces: np.ndarray, directions: np.ndarray, split_poles: bool,
+                    mirror: MirrorPlane | None) -> FrameField:
+    """The sized cross field that follows principal directions and the tangent ``directions`` in ``faces``, its
+    poles freed and split (:func:`curvature_field`)."""
+    frames, topo = mesh.frames, mesh.topology
     target, confidence = principal_targets(mesh, frames)
     weight = CURVATURE_WEIGHT * confidence
-    topo = mesh.topology
-    b_target, b_mask = tangent_targets(frames, *constrained_directions(mesh, frames, topo))
+    b_target, b_mask = tangent_targets(frames, faces, directions)
     target = np.where(b_mask, b_target, target)
     weight = np.where(b_mask, BOUNDARY_WEIGHT, weight)
     centroids = mesh.vertices[mesh.faces].mean(axis=1)
