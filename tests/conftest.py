@@ -24,3 +24,24 @@ def makehuman_body() -> Path:
     if not BASE_OBJ.is_file():
         pytest.skip("MakeHuman assets missing (../shared/makehuman)")
     return BASE_OBJ
+
+
+@pytest.fixture
+def keep_two_quads(monkeypatch):
+    """Call it to make quad extraction keep only two of its quads (a map that folded away), on the first ``calls``
+    extractions (all where None)."""
+    import core.quadrangulate.extract as extract
+
+    real, count = extract.extract_quads, [0]
+
+    def install(calls: int | None = None) -> None:
+        def two_quads(*args, **kwargs):
+            out = real(*args, **kwargs)
+            count[0] += 1
+            if calls is None or count[0] <= calls:
+                out.quads = out.quads[:2]
+            return out
+
+        monkeypatch.setattr(extract, "extract_quads", two_quads)
+
+    return install

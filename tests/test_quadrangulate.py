@@ -304,3 +304,12 @@ def test_flip_repair_keeps_the_same_moves_whatever_the_batch():
         np.testing.assert_allclose(z, results[0][0], atol=1e-9)
         assert kept == results[0][1] > 0
     assert len(flipped_faces(results[0][0])) == len(flipped_faces(z0)) - results[0][1]
+
+
+
+def test_a_quad_mesh_covering_a_sliver_of_the_surface_is_a_failed_map(torus_case, keep_two_quads):
+    mesh, ff = torus_case
+    keep_two_quads()
+    with pytest.raises(MeshError) as err:
+        quadrangulate(mesh, ff)
+    assert err.value.code == "parametrization_failed" and "covers only 0 % of the surface" in err.value.detail

@@ -291,3 +291,10 @@ def test_a_sphere_cut_at_its_equator_gets_a_symmetric_layout_without_a_seam_at_t
     assert irregular.sum() == 8 and (np.abs(out.vertices[irregular, 2]) > 0.9).all()
     topo = out.quality["topology"]
     assert topo["closed"] and topo["manifold_edges"] and topo["euler_characteristic"] == 2
+
+
+def test_a_half_whose_quads_cover_a_sliver_gives_way_to_the_whole_mesh(blob, keep_two_quads):
+    keep_two_quads(calls=1)  # the half's first attempt
+    out = run(blob, FieldRequest("curvature"), QuadRequest(target_faces=800, symmetry="auto"))
+    assert not out.report["symmetry"]["enforced"] and "covers only" in out.report["symmetry"]["reason"]
+    assert 600 <= len(out.quads) <= 1000 and out.quality["topology"]["closed"]

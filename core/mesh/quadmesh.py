@@ -106,3 +106,10 @@ def obj_text(vertices: np.ndarray, faces: np.ndarray) -> str:
 def triangulate_quads(quads: np.ndarray) -> np.ndarray:
     """Split every quad along its 0-2 diagonal: (2k,3), triangles 2i and 2i+1 come from quad i."""
     return np.stack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]], axis=1).reshape(-1, 3)
+
+
+def quad_area(vertices: np.ndarray, quads: np.ndarray) -> float:
+    """Total area of the quads (q,4) on ``vertices`` (k,3), each as its two triangles across the 0-2 diagonal."""
+    p = vertices[quads]
+    return 0.5 * float(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+                       + np.linalg.norm(np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]), axis=1).sum())

@@ -15,6 +15,11 @@ from core.mesh import MeshError, TriMesh
 
 __all__ = ["QuadResult", "quadrangulate"]
 
+#: a quad mesh covering less than this share of the input's area is a failed map, not a result (a good one covers
+#: 0.89-1.0 of it: quads cut the corners of coarse inputs)
+MIN_COVERED_AREA = 0.5
+
+
 
 @dataclass
 class QuadResult:
@@ -40,7 +45,7 @@ def quadrangulate(
     that many quads. ``time_limit`` (seconds) applies to every stage separately.
     """
     from core.fields.singularities import singularity_records
-    from core.mesh.quadmesh import irregular_vertices
+    from core.mesh.quadmesh import irregular_vertices, quad_area
     from core.quadrangulate.cleanup import check_parametrization, clean
     from core.quadrangulate.extract import extract_quads
     from core.quadrangulate.parametrize import StageClock, parametrize
@@ -60,6 +65,13 @@ def quadrangulate(
     clock.start("cleanup")
     vertices, quads, checks = clean(mesh.vertices, mesh.faces, extracted.vertices, extracted.quads)
     clock.stop()
+    covered = quad_area(vertices, quads) / max(float(mesh.frames.area.sum()), 1e-300)
+    if covered < MIN_COVERED_AREA:
+        raise MeshError(
+            "parametrization_failed",
+            f"The quad mesh covers only {100 * covered:.0f} % of the surface's area ({len(quads)} quads, about "
+            f"{param.report['expected_quads']:.0f} expected): the map folded where it could not follow the field.",
+        )
     irregular = irregular_vertices(quads, len(vertices))
     report = {
         "faces": int(len(quads)),
