@@ -5,10 +5,10 @@ field follows creases like boundaries, and the quadrangulator puts an integer is
 every crease the field is aligned with. Only straight-running chains of sharp edges count: those of
 at least MIN_CHAIN_EDGES edges, and shorter ones that run from corner to corner (vertices where three
 or more sharp edges meet: a coarse box or prism, whose every crease is one edge) or from a corner to the
-boundary, between flat faces (every other edge of theirs within FLAT_EDGE_DEG of flat), on a faceted mesh
-(FACETED_SHARE of its interior edges flat or sharp, as a CAD tessellation's are; a decimated body has corners at
-its fingertips too). The isolated or
-zig-zagging sharp edges of a remeshed bevel or of noise are neither.
+boundary, between flat faces (every other edge of theirs within FLAT_EDGE_DEG of flat), on a faceted
+mesh (FACETED_SHARE of its interior edges flat or sharp, as a CAD tessellation's are; a decimated body
+has corners at its fingertips too). The isolated or zig-zagging sharp edges of a remeshed bevel or of
+noise are neither.
 """
 from __future__ import annotations
 
@@ -30,21 +30,19 @@ FLAT_EDGE_DEG = 1.0
 FACETED_SHARE = 0.9
 
 
-def sharp_edges(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, min_cornered_length: float = 0.0,
-                angle_deg: float = FEATURE_ANGLE_DEG) -> np.ndarray:
+def sharp_edges(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> np.ndarray:
     """Ids (into ``topo.edges``) of the crease edges: sharp interior edges in straight chains.
 
-    ``topo`` is :func:`core.mesh.edge_topology` of the faces ``frames`` was built from. A chain shorter than
-    MIN_CHAIN_EDGES edges counts only where it runs from corner to corner and is at least ``min_cornered_length``
-    long (a crease shorter than a quad or two cannot be an iso-line of its own).
+    ``topo`` is :func:`core.mesh.edge_topology` of the faces ``frames`` was built from.
     """
-    return crease_chains(vertices, topo, frames, min_cornered_length, angle_deg)[0]
+    return crease_chains(vertices, topo, frames, angle_deg=angle_deg)[0]
 
 
 def crease_chains(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, min_cornered_length: float = 0.0,
                   angle_deg: float = FEATURE_ANGLE_DEG) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(crease edge ids, chain label of each, whether each one's chain runs from corner to corner): see
-    :func:`sharp_edges`."""
+    :func:`sharp_edges`. A chain shorter than MIN_CHAIN_EDGES counts only where it runs from corner to corner
+    and is at least ``min_cornered_length`` long (a crease under a quad or two long needs no iso-line of its own)."""
     ef = topo.edge_faces
     interior = np.nonzero((ef >= 0).all(axis=1))[0]
     cos = (frames.n[ef[interior, 0]] * frames.n[ef[interior, 1]]).sum(1)
