@@ -130,3 +130,20 @@ def test_a_coarse_box_keeps_its_shape():
     assert result.report["parametrization"]["aligned_crease_edges"] == 8
     assert result.report["flipped_triangles"] == 0
     assert hausdorff(mesh.vertices, mesh.faces, result.vertices, result.quads)["two_sided"] < 1e-3  # of the diagonal
+
+
+def test_a_strip_between_two_creases_narrower_than_the_quads_gets_one_row_across():
+    """A disc 0.02 thick with quads of about 0.13: the rim between its two creases must be one quad row of its own
+    width, or both creases' iso-lines round onto one and the rim folds (85 of 256 triangles did)."""
+    from core.fields.curvature import thin_strips
+
+    disc = trimesh.creation.cylinder(radius=1.0, height=0.02, sections=64)
+    mesh, topo, creases = _creases(np.asarray(disc.vertices), np.asarray(disc.faces))
+    faces, widths, _ = thin_strips(mesh, mesh.frames, topo)
+    assert len(faces) == 128 and np.allclose(widths, 0.02)  # the rim's triangles, each against one of its creases
+    field = curvature_field(mesh)
+    across = np.minimum(np.linalg.norm(field.u[faces], axis=1), np.linalg.norm(field.v[faces], axis=1))
+    assert np.allclose(across, 0.02)
+    result = quadrangulate(mesh, field)
+    assert result.report["flipped_triangles"] == 0
+    assert hausdorff(mesh.vertices, mesh.faces, result.vertices, result.quads)["two_sided"] < 0.03

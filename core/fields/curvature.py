@@ -18,7 +18,7 @@ from core.fields.pole_split import split_poles as spread_poles
 from core.fields.singularities import field_singularities
 from core.linalg.cholesky import Factor
 from core.mesh import EdgeTopology, FaceFrames, MeshError, TriMesh
-from core.mesh.features import edge_directions, sharp_edges
+from core.mesh.features import crease_chains, edge_directions, sharp_edges
 from core.mesh.mirror_plane import MirrorPlane
 
 #: an edge length beyond this many bounding-box diagonals is refused (no quad is that long; the sizes overflow)
@@ -203,9 +203,54 @@ def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology, h
         size = graded
 
 
-def _sized_field(frames: FaceFrames, theta: np.ndarray, size: np.ndarray) -> FrameField:
+def thin_strips(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(faces, widths, directions (k,2)) of the triangles that span a strip between two creases: a crease edge and,
+    opposite it, a vertex of another crease (the rim of a thin disc, the wall of a coarse plate), with the
+    distance between the two and the crease edge's direction in the face's frame.
+
+    Both creases get integer iso-lines; where the strip is narrower than the quads, the iso-lines round onto one
+    and the strip folds, unless the field's size across it is its width (:func:`_sized_field`).
+    """
+    V, F = mesh.vertices, mesh.faces
+    creases, chain, _ = crease_chains(V, topo, frames)
+    empty = np.zeros(0, np.int64)
+    if len(creases) == 0:
+        return empty, np.zeros(0), np.zeros((0, 2))
+    vertex_chain = np.full(len(V), -1, np.int64)
+    for side in (0, 1):
+        ends = topo.edges[creases, side]
+        clash = (vertex_chain[ends] >= 0) & (vertex_chain[ends] != chain)
+        vertex_chain[ends] = np.where(clash, -2, chain)  # -2: a corner of several creases
+    faces, widths, edge_ids = [], [], []
+    for side in (0, 1):
+        f = topo.edge_faces[creases, side]
+        a, b = V[topo.edges[creases, 0]], V[topo.edges[creases, 1]]
+        opposite = F[f].sum(axis=1) - topo.edges[creases].sum(axis=1)
+        held = (vertex_chain[opposite] != -1) & (vertex_chain[opposite] != chain)
+        d = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+        r = V[opposite] - a
+        faces.append(f[held])
+        widths.append(np.linalg.norm(r - (r * d).sum(1, keepdims=True) * d, axis=1)[held])
+        edge_ids.append(creases[held])
+    faces, widths, edge_ids = np.concatenate(faces), np.concatenate(widths), np.concatenate(edge_ids)
+    return faces, widths, edge_directions(V, topo, frames, edge_ids, faces)
+
+
+def _sized_field(frames: FaceFrames, theta: np.ndarray, size: np.ndarray,
+                 strips: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> FrameField:
+    """The cross of angles ``theta`` with edge length ``size``; across each of the ``strips`` (:func:`thin_strips`),
+    the vector closer to perpendicular to the strip is shortened to the strip's width where that is smaller."""
     u = size[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
     v = size[:, None] * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
+    if strips is not None and len(strips[0]):
+        faces, widths, along = strips
+        narrow = widths < size[faces]
+        faces, widths, along = faces[narrow], widths[narrow], along[narrow]
+        u_across = np.abs((u[faces] * along).sum(1)) < np.abs((v[faces] * along).sum(1))
+        across = np.where(u_across[:, None], u[faces], v[faces])
+        short = across * (widths / np.linalg.norm(across, axis=1))[:, None]
+        u[faces[u_across]] = short[u_across]
+        v[faces[~u_across]] = short[~u_across]
     return FrameField(frames, u, v)
 
 
@@ -262,8 +307,9 @@ def _followed_field(mesh: TriMesh, h: float, faces: np.ndarray, directions: np.n
     centroids = mesh.vertices[mesh.faces].mean(axis=1)
     radius = SPLIT_RADIUS * default_edge_length(mesh)
     size = chord_limited_sizes(mesh, frames, topo, h)
+    strips = thin_strips(mesh, frames, topo)
     for _ in range(MAX_SPLIT_ROUNDS + 1):
-        field = _sized_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), size)
+        field = _sized_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), size, strips)
         field.singularities = field_singularities(mesh, field)
         poles = [s for s in field.singularities if abs(s["index"]) >= 1]
         if not poles:
