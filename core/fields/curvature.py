@@ -213,9 +213,8 @@ def thin_strips(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology) -> tuple[
     """
     V, F = mesh.vertices, mesh.faces
     creases, chain, _ = crease_chains(V, topo, frames)
-    empty = np.zeros(0, np.int64)
     if len(creases) == 0:
-        return empty, np.zeros(0), np.zeros((0, 2))
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 2))
     vertex_chain = np.full(len(V), -1, np.int64)
     for side in (0, 1):
         ends = topo.edges[creases, side]
@@ -263,8 +262,10 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles
     (index ±1 or more), the curvature data around them is dropped and the field re-solved:
     smoothness alone splits a +1 into four +1/4 (valence-3) singularities. Poles that stay (a flat cap
     whose rim the field follows) are split by :func:`core.fields.pole_split.split_poles` unless
-    ``split_poles`` is False; in mirror pairs where the field will be averaged in the plane ``mirror``. The field
-    carries the singular vertices found by that check (``FrameField.singularities``).
+    ``split_poles`` is False; in mirror pairs where the field will be averaged in the plane ``mirror``. With a
+    plane, a field that crosses it more than MAX_PLANE_OFFSET_DEG from its trace is solved again following the trace
+    (:func:`plane_directions`). Strips between two creases narrower than the quads get their width as the size across
+    (:func:`thin_strips`). The field carries the singular vertices found by the pole check (``FrameField.singularities``).
     """
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise MeshError("invalid_parameter", f"The edge length must be a positive number, not {edge_length}.")
