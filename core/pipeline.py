@@ -212,7 +212,13 @@ def run(
 
     t = stage("quadrangulate")
     unmirrored = (lambda: given_field) if given_field is not None else (lambda: compute_field(mesh, field_request))
-    res, ff = _quadrangulate(mesh, ff, quad_request, symmetry, unmirrored)
+    try:
+        res, ff = _quadrangulate(mesh, ff, quad_request, symmetry, unmirrored)
+    except MeshError as exc:
+        if exc.code != "parametrization_failed" or given_field is not None or ff.provenance.get("method") != "curvature" \
+                or mesh.num_faces > REFINE_MAX_FACES:
+            raise
+        return _on_refined_mesh(mesh, ff, field_request, quad_request, progress, exc)
     timings["quadrangulate"] = time.perf_counter() - t
     for sub, seconds in (res.report.get("timings") or {}).items():  # the quadrangulator's own stages
         timings[f"quadrangulate.{sub}"] = float(seconds)
@@ -226,6 +232,47 @@ def run(
         quality["symmetry"] = symmetry_report(vertices, quads, symmetry.plane, symmetry.residual)
         timings["quality"] = time.perf_counter() - t
     return PipelineOutput(ff, vertices, quads, res.report, quality, timings)
+
+
+#: a computed curvature field whose quad mesh cannot be parametrized on a mesh of at most this many triangles is
+#: computed again, with the same sizes, on the mesh split 4-to-1 (the same surface), at most REFINE_LEVELS times
+REFINE_MAX_FACES = 20_000
+REFINE_LEVELS = 3
+
+
+def _on_refined_mesh(mesh: TriMesh, ff: FrameField, field_request: FieldRequest, quad_request: QuadRequest,
+                     progress: Progress, failure: MeshError) -> PipelineOutput:
+    """:func:`run` on ``mesh`` split 4-to-1 (core.mesh.refine) until it succeeds, for a coarse mesh whose fans of
+    long triangles leave a pole no ring to split onto (a two-fan cone) or its quads as wide as the part (a 50:1
+    capsule's one-band side). The field keeps the first one's edge length, so the quads keep their size; the field
+    returned is carried back to the input's faces (each child lies in its parent's plane), and the report's
+    ``refined`` entry says what was done. Raises ``failure`` where no level succeeds."""
+    from core.fields.curvature import default_edge_length
+    from core.fields.singularities import field_singularities
+    from core.mesh.refine import midpoint_subdivide
+
+    edge_length = field_request.edge_length or default_edge_length(mesh)
+    request = replace(field_request, method="curvature", edge_length=edge_length)
+    V, F, parent = mesh.vertices, mesh.faces, np.arange(mesh.num_faces)
+    for level in range(1, REFINE_LEVELS + 1):
+        V, F, child_parent = midpoint_subdivide(V, F)
+        parent = parent[child_parent]
+        if len(F) > 4 * REFINE_MAX_FACES:
+            break
+        try:
+            out = run(TriMesh(V, F), request, quad_request, progress=progress)
+        except MeshError as exc:
+            if exc.code != "parametrization_failed":
+                raise
+            continue
+        first = np.unique(parent, return_index=True)[1]  # one child per input face
+        out.field = FrameField.from_world(mesh.frames, out.field.u[first], out.field.v[first])
+        out.field.singularities = field_singularities(mesh, out.field)
+        out.field.provenance = {**ff.provenance, "refined": level}
+        out.report["refined"] = {"levels": level, "input_faces": int(mesh.num_faces), "faces": int(len(F)),
+                                 "reason": failure.detail}
+        return out
+    raise failure
 
 
 def _field_for_layout(mesh: TriMesh, request: FieldRequest, given: FrameField | None, symmetry: SymmetryOutcome) -> FrameField:

@@ -208,3 +208,16 @@ def test_the_sniffed_face_count_does_not_depend_on_chunk_boundaries(monkeypatch)
         monkeypatch.setattr(ByteSource, "CHUNK", chunk)
         assert sniff(data, "obj").min_faces == expected
         assert sniff(io.BytesIO(data), "obj").min_faces == expected  # a file, read in chunks
+
+
+def test_midpoint_subdivision_keeps_the_surface_and_its_orientation():
+    from core.mesh.refine import midpoint_subdivide
+
+    box = trimesh.creation.box((1.0, 0.6, 0.3))
+    V, F, parent = midpoint_subdivide(box.vertices, box.faces)
+    split = trimesh.Trimesh(V, F, process=False)
+    assert len(F) == 4 * len(box.faces) and len(V) == len(box.vertices) + len(box.edges_unique)
+    assert split.is_watertight and split.is_winding_consistent and np.isclose(split.volume, box.volume)
+    np.testing.assert_array_equal(parent, np.repeat(np.arange(len(box.faces)), 4))
+    # each child lies in its parent's plane, with its normal
+    np.testing.assert_allclose(split.face_normals, box.face_normals[parent], atol=1e-12)

@@ -65,12 +65,14 @@ def _two_spheres() -> trimesh.Trimesh:
 @dataclass
 class Expected:
     """A valid quad mesh: quads within ``quads`` (low, high), at most ``hausdorff`` (two-sided, share of the
-    diagonal) from the input, ``irregular`` irregular vertices and ``flipped`` folded triangles at most; or ``error``."""
+    diagonal) from the input, ``irregular`` irregular vertices and ``flipped`` folded triangles at most, made on the
+    input split ``refined`` times (core.pipeline's retry on a coarse mesh); or ``error``."""
 
     quads: tuple[int, int] = (0, 0)
     hausdorff: float = 0.01
     irregular: int = 10**9
     flipped: int = 0
+    refined: int = 0
     components: int = 1
     closed: bool = True
     error: str | None = None
@@ -87,8 +89,9 @@ CASES: dict[str, tuple] = {
     "thin-torus": (lambda: trimesh.creation.torus(1.0, 0.08, major_sections=96, minor_sections=12), Expected((600, 1000), 0.01, 0)),
     "two-spheres": (_two_spheres, Expected((250, 350), 0.02, components=2)),
     "annulus": (lambda: trimesh.creation.annulus(r_min=0.6, r_max=1.0, height=0.3, sections=48), Expected((1200, 1700), 0.01, 0)),
-    # a cone tessellated as two fans of 128 long triangles: the map folds away at the apex, and is refused
-    "cone-128-fans": (lambda: trimesh.creation.cone(radius=0.5, height=1.5, sections=128), Expected(error="parametrization_failed")),
+    # a cone tessellated as two fans of 128 long triangles: its apex's pole has no ring of vertices to split onto, so
+    # the map fails and the mesh is split 4-to-1 once (report["refined"]); a few triangles fold at the apex
+    "cone-128-fans": (lambda: trimesh.creation.cone(radius=0.5, height=1.5, sections=128), Expected((80, 140), 0.04, flipped=12, refined=1)),
     "mobius-strip": (_mobius, Expected(error="non_orientable")),
 }
 
@@ -108,6 +111,8 @@ def test_shape_gives_its_stated_outcome(name):
     out = run(mesh, FieldRequest("curvature"), QuadRequest(symmetry="auto"))
     assert expected.quads[0] <= len(out.quads) <= expected.quads[1]
     assert out.report["flipped_triangles"] <= expected.flipped
+    assert out.report.get("refined", {}).get("levels", 0) == expected.refined
+    assert out.field.num_faces == mesh.num_faces
     topology = out.quality["topology"]
     assert topology["manifold_edges"] and topology["consistently_oriented"]
     assert topology["closed"] == expected.closed and topology["components"] == expected.components
