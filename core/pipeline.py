@@ -247,11 +247,11 @@ def _on_refined_mesh(mesh: TriMesh, ff: FrameField, field_request: FieldRequest,
     capsule's one-band side). The field keeps the first one's edge length, so the quads keep their size; the field
     returned is carried back to the input's faces (each child lies in its parent's plane), and the report's
     ``refined`` entry says what was done. Raises ``failure`` where no level succeeds."""
-    from core.fields.curvature import default_edge_length
+    from core.fields.curvature import default_size
     from core.fields.singularities import field_singularities
     from core.mesh.refine import midpoint_subdivide
 
-    edge_length = field_request.edge_length or default_edge_length(mesh)
+    edge_length = field_request.edge_length or default_size(mesh)
     request = replace(field_request, method="curvature", edge_length=edge_length)
     V, F, parent = mesh.vertices, mesh.faces, np.arange(mesh.num_faces)
     for level in range(1, REFINE_LEVELS + 1):

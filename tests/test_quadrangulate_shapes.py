@@ -82,16 +82,18 @@ CASES: dict[str, tuple] = {
     # each crease one edge from corner to corner: they are iso-lines, the quads are the box
     "box-12-triangles": (lambda: trimesh.creation.box((1.0, 1.0, 1.0)), Expected((60, 110), 0.005, 8)),
     "L-prism-20-triangles": (_l_prism, Expected((70, 140), 0.06)),  # its diagonal plane cuts the cap's creases at 45°
-    "star-prism": (lambda: _prism(_star(), 0.5, centre=True), Expected((150, 250), 0.04, flipped=4)),
+    # its fan from the centre folds a tenth of the map's triangles: split once
+    "star-prism": (lambda: _prism(_star(), 0.5, centre=True), Expected((100, 250), 0.04, refined=1)),
     # the rim between two creases is 0.02 wide, the quads about 0.13: one row across, not a fold
     "disc-100-to-1": (lambda: trimesh.creation.cylinder(radius=1.0, height=0.02, sections=64), Expected((600, 850), 0.03, 8)),
-    "capsule-50-to-1": (lambda: trimesh.creation.capsule(height=49.0, radius=0.5, count=[32, 32]), Expected((150, 260), 0.01, 8)),
-    "thin-torus": (lambda: trimesh.creation.torus(1.0, 0.08, major_sections=96, minor_sections=12), Expected((600, 1000), 0.01, 0)),
+    # its side is one band of long triangles: the default size is capped to eight quads around the tube
+    "capsule-50-to-1": (lambda: trimesh.creation.capsule(height=49.0, radius=0.5, count=[32, 32]), Expected((1200, 2000), 0.005, 8)),
+    "thin-torus": (lambda: trimesh.creation.torus(1.0, 0.08, major_sections=96, minor_sections=12), Expected((1200, 1800), 0.01, 0)),
     "two-spheres": (_two_spheres, Expected((250, 350), 0.02, components=2)),
     "annulus": (lambda: trimesh.creation.annulus(r_min=0.6, r_max=1.0, height=0.3, sections=48), Expected((1200, 1700), 0.01, 0)),
     # a cone tessellated as two fans of 128 long triangles: its apex's pole has no ring of vertices to split onto, so
     # the map fails and the mesh is split 4-to-1 once (report["refined"]); a few triangles fold at the apex
-    "cone-128-fans": (lambda: trimesh.creation.cone(radius=0.5, height=1.5, sections=128), Expected((80, 140), 0.04, flipped=12, refined=1)),
+    "cone-128-fans": (lambda: trimesh.creation.cone(radius=0.5, height=1.5, sections=128), Expected((450, 800), 0.03, flipped=12, refined=1)),
     "mobius-strip": (_mobius, Expected(error="non_orientable")),
 }
 

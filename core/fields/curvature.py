@@ -18,7 +18,7 @@ from core.fields.pole_split import split_poles as spread_poles
 from core.fields.singularities import field_singularities
 from core.linalg.cholesky import Factor
 from core.mesh import EdgeTopology, FaceFrames, MeshError, TriMesh
-from core.mesh.features import crease_chains, edge_directions, sharp_edges
+from core.mesh.features import crease_chains, edge_directions, is_faceted, sharp_edges
 from core.mesh.mirror_plane import MirrorPlane
 
 #: an edge length beyond this many bounding-box diagonals is refused (no quad is that long; the sizes overflow)
@@ -48,6 +48,8 @@ POLE_RING_EDGES = 3.0
 #: following that line: mirror-averaged, a cross beyond 22.5° from the line turns to 45°, a cross that is its own
 #: mirror image too but meets the half's border on the plane through a row of 3/5 pairs
 MAX_PLANE_OFFSET_DEG = 22.5
+#: the default edge length gives at least this many quads around the surface's typical cross-section
+QUADS_AROUND_A_TUBE = 8
 #: a vertex within this share of the bounding-box diagonal of a mirror plane lies on it
 PLANE_TOLERANCE = 1e-9
 #: radius (in mean input edge lengths) of the first freed region; it doubles with each round
@@ -66,19 +68,47 @@ def _angles_in_frames(frames: FaceFrames, directions: np.ndarray) -> np.ndarray:
     return np.arctan2((directions * frames.y).sum(1), (directions * frames.x).sum(1))
 
 
-def principal_targets(mesh: TriMesh, frames: FaceFrames) -> tuple[np.ndarray, np.ndarray]:
-    """Per face: unit 4th-power target from principal directions, and its confidence in [0, 1].
-
-    The confidence grows with the anisotropy |k1 - k2|, relative to the mesh's own 75th
-    percentile but never to less than :data:`MIN_ANISOTROPY` per mean edge length.
-    """
+def principal_curvature(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per vertex (libigl): the first principal direction (n,3) and the two principal curvatures (n,), (n,)."""
     try:
         pd1, _, pv1, pv2, _ = igl.principal_curvature(mesh.vertices, mesh.faces)
     except Exception:  # libigl fails on some tiny or degenerate inputs; its messages name its internals
         raise MeshError("curvature_failed", "Principal curvature could not be computed on this mesh (too few or too "
                         "degenerate triangles around some vertex); upload a field, or a finer, cleaner mesh.") from None
-    pd1 = np.nan_to_num(np.asarray(pd1, float))
-    aniso = np.nan_to_num(np.abs(np.asarray(pv1, float) - np.asarray(pv2, float)))
+    return np.nan_to_num(np.asarray(pd1, float)), np.nan_to_num(np.asarray(pv1, float)), np.nan_to_num(np.asarray(pv2, float))
+
+
+def default_size(mesh: TriMesh, curvature: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> float:
+    """The curvature field's edge length when none is asked for: the mean input edge length
+    (:func:`default_edge_length`), but small enough for QUADS_AROUND_A_TUBE quads around the surface's typical cross-section
+    (an eighth of the circle of the area-weighted median radius of curvature) on a mesh that is not faceted: the
+    long triangles of a coarse tube (a 50:1 capsule's one-band side) would otherwise ask for quads as wide as it.
+    A faceted mesh (core.mesh.features.FACETED_SHARE) has its curvature at its edges, not across its faces."""
+    h = default_edge_length(mesh)
+    if is_faceted(mesh):
+        return h
+    _, pv1, pv2 = principal_curvature(mesh) if curvature is None else curvature
+    k = np.maximum(np.abs(pv1), np.abs(pv2))
+    area = np.zeros(len(mesh.vertices))
+    np.add.at(area, mesh.faces.ravel(), np.repeat(mesh.frames.area / 3.0, 3))
+    order = np.argsort(k)
+    cumulative = np.cumsum(area[order])
+    k_median = float(k[order][np.searchsorted(cumulative, 0.5 * cumulative[-1])])
+    if not k_median > 0:
+        return h
+    return min(h, 2.0 * np.pi / QUADS_AROUND_A_TUBE / k_median)
+
+
+def principal_targets(mesh: TriMesh, frames: FaceFrames,
+                      curvature: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per face: unit 4th-power target from principal directions, and its confidence in [0, 1].
+
+    The confidence grows with the anisotropy |k1 - k2|, relative to the mesh's own 75th
+    percentile but never to less than :data:`MIN_ANISOTROPY` per mean edge length. ``curvature``:
+    :func:`principal_curvature` of the mesh, where already computed.
+    """
+    pd1, pv1, pv2 = principal_curvature(mesh) if curvature is None else curvature
+    aniso = np.abs(pv1 - pv2)
     z = np.zeros(len(frames), dtype=np.complex128)
     for c in range(3):
         vid = mesh.faces[:, c]
@@ -274,10 +304,11 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles
         if edge_length > MAX_EDGE_LENGTH_DIAGONALS * diagonal:
             raise MeshError("invalid_parameter", f"The edge length {edge_length:g} is more than {MAX_EDGE_LENGTH_DIAGONALS:g} "
                             f"times the mesh's diagonal ({diagonal:.3g}); no quad of the mesh can be that long.")
-    h = float(edge_length) if edge_length is not None else default_edge_length(mesh)
+    curvature = principal_curvature(mesh)
+    h = float(edge_length) if edge_length is not None else default_size(mesh, curvature)
     frames = mesh.frames
     faces, directions = constrained_directions(mesh, frames, mesh.topology)
-    field = _followed_field(mesh, h, faces, directions, split_poles, mirror)
+    field = _followed_field(mesh, h, faces, directions, split_poles, mirror, curvature)
     if mirror is None:
         return field
     on_plane, along_plane = plane_directions(mesh, frames, mirror)
@@ -285,7 +316,7 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles
         return field
     free = ~np.isin(on_plane, faces)
     return _followed_field(mesh, h, np.concatenate([faces, on_plane[free]]), np.concatenate([directions, along_plane[free]]),
-                           split_poles, mirror)
+                           split_poles, mirror, curvature)
 
 
 def cross_offset_deg(local_u: np.ndarray, along: np.ndarray) -> np.ndarray:
@@ -296,11 +327,11 @@ def cross_offset_deg(local_u: np.ndarray, along: np.ndarray) -> np.ndarray:
 
 
 def _followed_field(mesh: TriMesh, h: float, faces: np.ndarray, directions: np.ndarray, split_poles: bool,
-                    mirror: MirrorPlane | None) -> FrameField:
-    """The sized cross field that follows principal directions and the tangent ``directions`` in ``faces``, its
-    poles freed and split (:func:`curvature_field`)."""
+                    mirror: MirrorPlane | None, curvature: tuple[np.ndarray, np.ndarray, np.ndarray]) -> FrameField:
+    """The sized cross field that follows principal directions (``curvature``: :func:`principal_curvature`) and the
+    tangent ``directions`` in ``faces``, its poles freed and split (:func:`curvature_field`)."""
     frames, topo = mesh.frames, mesh.topology
-    target, confidence = principal_targets(mesh, frames)
+    target, confidence = principal_targets(mesh, frames, curvature)
     weight = CURVATURE_WEIGHT * confidence
     b_target, b_mask = tangent_targets(frames, faces, directions)
     target = np.where(b_mask, b_target, target)

@@ -30,6 +30,21 @@ FLAT_EDGE_DEG = 1.0
 FACETED_SHARE = 0.9
 
 
+def is_faceted(mesh) -> bool:
+    """Whether at least FACETED_SHARE of the mesh's (a TriMesh) interior edges are flat or sharp (a CAD tessellation)."""
+    ef = mesh.topology.edge_faces
+    interior = (ef >= 0).all(axis=1)
+    if not interior.any():
+        return False
+    cos = (mesh.frames.n[ef[interior, 0]] * mesh.frames.n[ef[interior, 1]]).sum(1)
+    return bool(_flat_or_sharp(cos, FEATURE_ANGLE_DEG).mean() >= FACETED_SHARE)
+
+
+def _flat_or_sharp(cos: np.ndarray, angle_deg: float) -> np.ndarray:
+    """Per interior edge with face-normal cosine ``cos``: within FLAT_EDGE_DEG of flat, or sharper than ``angle_deg``."""
+    return (cos > np.cos(np.radians(FLAT_EDGE_DEG))) | (cos < np.cos(np.radians(angle_deg)))
+
+
 def sharp_edges(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, angle_deg: float = FEATURE_ANGLE_DEG) -> np.ndarray:
     """Ids (into ``topo.edges``) of the crease edges: sharp interior edges in straight chains.
 
@@ -48,8 +63,7 @@ def crease_chains(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, 
     cos = (frames.n[ef[interior, 0]] * frames.n[ef[interior, 1]]).sum(1)
     sharp = interior[cos < np.cos(np.radians(angle_deg))]
     bend_ok = np.ones(len(ef), dtype=bool)  # per edge: sharp, flat or on the boundary
-    bend_ok[interior] = cos > np.cos(np.radians(FLAT_EDGE_DEG))
-    bend_ok[sharp] = True
+    bend_ok[interior] = _flat_or_sharp(cos, angle_deg)
     if len(sharp) == 0:
         return sharp, sharp, np.zeros(0, dtype=bool)
     e = topo.edges[sharp]

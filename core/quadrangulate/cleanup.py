@@ -23,6 +23,10 @@ MAX_GRID_GROWTH = 4.0
 #: ... or when its triangles' edges together cross more than this many iso-lines per triangle and quad
 #: (a healthy map crosses a few; a map collapsed onto a line can be thin yet millions of units long)
 MAX_CROSSINGS_PER_ELEMENT = 64.0
+#: ... or when more than this share of its triangles is folded after the flip repair (bodies fold a few hundredths
+#: of a percent; a map that folds a tenth does not follow the field), on a mesh of at least 16 triangles (the
+#: share of fewer says little, and a lone triangle gets its own error: no quads)
+MAX_FLIPPED_SHARE = 0.1
 
 
 def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndarray) -> dict:
@@ -32,7 +36,8 @@ def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndar
     failed; the MeshError says so and names the likely cause (cones a quad mesh cannot have,
     index ±1 or more, e.g. the poles of a surface of revolution's principal-direction field).
     A map squeezed onto a line has little area but enormous length, and tracing its iso-lines
-    would not end; it is refused by the total length of its triangle edges in grid units.
+    would not end; it is refused by the total length of its triangle edges in grid units. A map
+    that folds more than MAX_FLIPPED_SHARE of its triangles is refused too.
     Returns the measured numbers for the report otherwise.
     """
     from core.quadrangulate.energy import signed_uv_areas
@@ -59,6 +64,10 @@ def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndar
             f"The seamless parametrization folded ({100 * flipped:.0f}% of triangles flipped) and its grid holds about "
             f"{grid_quads:.3g} quads where the field asks for {expected_quads:.3g}.{cause or ' Try a smoother field or another method.'}",
         )
+    if flipped > MAX_FLIPPED_SHARE and len(uv) >= 16:
+        advice = cause or " The field cannot be followed on this mesh; try a finer mesh or another method."
+        raise MeshError("parametrization_failed",
+                        f"The seamless parametrization folded {100 * flipped:.0f}% of its {len(uv)} triangles.{advice}")
     return {"flipped_fraction": flipped, "grid_quads": grid_quads, "grid_crossings": crossings / 2}
 
 
