@@ -23,9 +23,10 @@ MAX_GRID_GROWTH = 4.0
 #: ... or when its triangles' edges together cross more than this many iso-lines per triangle and quad
 #: (a healthy map crosses a few; a map collapsed onto a line can be thin yet millions of units long)
 MAX_CROSSINGS_PER_ELEMENT = 64.0
-#: ... or when more than this share of its triangles is folded after the flip repair (bodies fold a few hundredths
-#: of a percent; a map that folds a tenth does not follow the field), on a mesh of at least 16 triangles (the
-#: share of fewer says little, and a lone triangle gets its own error: no quads)
+#: ... or when folded triangles hold more than this share of its grid area after the flip repair (bodies fold a few
+#: hundredths of a percent; a map folded over a tenth of its area does not follow the field), on a mesh of at least
+#: 16 triangles (a lone triangle gets its own error: no quads). By area, not by count: a coarse input's triangles
+#: can hold a thousand quads each, and a few small folds among them leave the rest of the map sound
 MAX_FLIPPED_SHARE = 0.1
 
 
@@ -37,7 +38,7 @@ def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndar
     index ±1 or more, e.g. the poles of a surface of revolution's principal-direction field).
     A map squeezed onto a line has little area but enormous length, and tracing its iso-lines
     would not end; it is refused by the total length of its triangle edges in grid units. A map
-    that folds more than MAX_FLIPPED_SHARE of its triangles is refused too.
+    folded over more than MAX_FLIPPED_SHARE of its area is refused too.
     Returns the measured numbers for the report otherwise.
     """
     from core.quadrangulate.energy import signed_uv_areas
@@ -64,10 +65,11 @@ def check_parametrization(uv: np.ndarray, expected_quads: float, index4: np.ndar
             f"The seamless parametrization folded ({100 * flipped:.0f}% of triangles flipped) and its grid holds about "
             f"{grid_quads:.3g} quads where the field asks for {expected_quads:.3g}.{cause or ' Try a smoother field or another method.'}",
         )
-    if flipped > MAX_FLIPPED_SHARE and len(uv) >= 16:
+    folded_area = float(np.abs(area[area <= 0]).sum()) / max(float(np.abs(area).sum()), 1e-300)
+    if folded_area > MAX_FLIPPED_SHARE and len(uv) >= 16:
         advice = cause or " The field cannot be followed on this mesh; try a finer mesh or another method."
-        raise MeshError("parametrization_failed",
-                        f"The seamless parametrization folded {100 * flipped:.0f}% of its {len(uv)} triangles.{advice}")
+        raise MeshError("parametrization_failed", f"The seamless parametrization folded {100 * flipped:.0f}% of its "
+                        f"{len(uv)} triangles, {100 * folded_area:.0f}% of its area.{advice}")
     return {"flipped_fraction": flipped, "grid_quads": grid_quads, "grid_crossings": crossings / 2}
 
 
