@@ -64,21 +64,25 @@ def test_inverse_form_of_local_columns_mixes_dense_and_sparse_rows():
     np.testing.assert_array_equal(got, got.T)
 
 
-def test_woodbury_update_matches_solving_the_changed_system(spd):
-    """solve_perturbed: continuous unknowns of K + dK with a local dK, from K's factor only."""
-    rng = np.random.default_rng(5)
-    n_y = spd.shape[0] - 6
-    K = spd
-    rows = rng.choice(n_y, 9, replace=False)
-    local = rng.normal(size=(9, 9))
-    dK = sp.csr_matrix(((local @ local.T).ravel(), (np.repeat(rows, 9), np.tile(rows, 9))), shape=K.shape)
+def _check_perturbed_solve(K: sp.csr_matrix, dK: sp.csr_matrix, n_y: int, rng: np.random.Generator) -> None:
+    """solve_perturbed from K's factor gives the continuous unknowns of K + dK exactly, the integer ones kept."""
     rhs = rng.normal(size=K.shape[0])
-    w = rng.integers(-3, 4, size=6).astype(float)
+    w = rng.integers(-3, 4, size=K.shape[0] - n_y).astype(float)
     z = solve_perturbed(Factor(K[:n_y, :n_y]), K, dK, rhs, n_y, w)
     A = (K + dK).toarray()
     y = np.linalg.solve(A[:n_y, :n_y], rhs[:n_y] - A[:n_y, n_y:] @ w)
     np.testing.assert_allclose(z[:n_y], y, rtol=1e-8, atol=1e-9)
     np.testing.assert_array_equal(z[n_y:], w)
+
+
+def test_woodbury_update_matches_solving_the_changed_system(spd):
+    """solve_perturbed: continuous unknowns of K + dK with a local dK, from K's factor only."""
+    rng = np.random.default_rng(5)
+    n_y = spd.shape[0] - 6
+    rows = rng.choice(n_y, 9, replace=False)
+    local = rng.normal(size=(9, 9))
+    dK = sp.csr_matrix(((local @ local.T).ravel(), (np.repeat(rows, 9), np.tile(rows, 9))), shape=spd.shape)
+    _check_perturbed_solve(spd, dK, n_y, rng)
 
 
 def test_a_perturbation_of_most_rows_is_solved_by_a_new_factor(spd):
@@ -88,10 +92,4 @@ def test_a_perturbation_of_most_rows_is_solved_by_a_new_factor(spd):
     rows = np.arange(0, n_y, 2)  # half the rows, far above WOODBURY_MAX_SHARE
     assert len(rows) > rounding.WOODBURY_MAX_SHARE * n_y
     dK = sp.csr_matrix((rng.uniform(1.0, 5.0, len(rows)), (rows, rows)), shape=spd.shape)
-    rhs = rng.normal(size=spd.shape[0])
-    w = rng.integers(-3, 4, size=6).astype(float)
-    z = solve_perturbed(Factor(spd[:n_y, :n_y]), spd, dK, rhs, n_y, w)
-    A = (spd + dK).toarray()
-    y = np.linalg.solve(A[:n_y, :n_y], rhs[:n_y] - A[:n_y, n_y:] @ w)
-    np.testing.assert_allclose(z[:n_y], y, rtol=1e-8, atol=1e-9)
-    np.testing.assert_array_equal(z[n_y:], w)
+    _check_perturbed_solve(spd, dK, n_y, rng)

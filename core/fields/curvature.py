@@ -266,12 +266,12 @@ def thin_strips(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology) -> tuple[
 
 
 def _sized_field(frames: FaceFrames, theta: np.ndarray, size: np.ndarray,
-                 strips: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> FrameField:
+                 strips: tuple[np.ndarray, np.ndarray, np.ndarray]) -> FrameField:
     """The cross of angles ``theta`` with edge length ``size``; across each of the ``strips`` (:func:`thin_strips`),
     the vector closer to perpendicular to the strip is shortened to the strip's width where that is smaller."""
     u = size[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
     v = size[:, None] * np.stack([-np.sin(theta), np.cos(theta)], axis=1)
-    if strips is not None and len(strips[0]):
+    if len(strips[0]):
         faces, widths, along = strips
         narrow = widths < size[faces]
         faces, widths, along = faces[narrow], widths[narrow], along[narrow]
@@ -308,7 +308,8 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles
     h = float(edge_length) if edge_length is not None else default_size(mesh, curvature)
     frames = mesh.frames
     faces, directions = constrained_directions(mesh, frames, mesh.topology)
-    field = _followed_field(mesh, h, faces, directions, split_poles, mirror, curvature)
+    strips = thin_strips(mesh, frames, mesh.topology)
+    field = _followed_field(mesh, h, faces, directions, strips, split_poles, mirror, curvature)
     if mirror is None:
         return field
     on_plane, along_plane = plane_directions(mesh, frames, mirror)
@@ -316,7 +317,7 @@ def curvature_field(mesh: TriMesh, edge_length: float | None = None, split_poles
         return field
     free = ~np.isin(on_plane, faces)
     return _followed_field(mesh, h, np.concatenate([faces, on_plane[free]]), np.concatenate([directions, along_plane[free]]),
-                           split_poles, mirror, curvature)
+                           strips, split_poles, mirror, curvature)
 
 
 def cross_offset_deg(local_u: np.ndarray, along: np.ndarray) -> np.ndarray:
@@ -326,10 +327,12 @@ def cross_offset_deg(local_u: np.ndarray, along: np.ndarray) -> np.ndarray:
     return np.minimum(turn, 90.0 - turn)
 
 
-def _followed_field(mesh: TriMesh, h: float, faces: np.ndarray, directions: np.ndarray, split_poles: bool,
-                    mirror: MirrorPlane | None, curvature: tuple[np.ndarray, np.ndarray, np.ndarray]) -> FrameField:
+def _followed_field(mesh: TriMesh, h: float, faces: np.ndarray, directions: np.ndarray,
+                    strips: tuple[np.ndarray, np.ndarray, np.ndarray], split_poles: bool, mirror: MirrorPlane | None,
+                    curvature: tuple[np.ndarray, np.ndarray, np.ndarray]) -> FrameField:
     """The sized cross field that follows principal directions (``curvature``: :func:`principal_curvature`) and the
-    tangent ``directions`` in ``faces``, its poles freed and split (:func:`curvature_field`)."""
+    tangent ``directions`` in ``faces``, narrow across the ``strips`` (:func:`thin_strips`), its poles freed and
+    split (:func:`curvature_field`)."""
     frames, topo = mesh.frames, mesh.topology
     target, confidence = principal_targets(mesh, frames, curvature)
     weight = CURVATURE_WEIGHT * confidence
@@ -339,7 +342,6 @@ def _followed_field(mesh: TriMesh, h: float, faces: np.ndarray, directions: np.n
     centroids = mesh.vertices[mesh.faces].mean(axis=1)
     radius = SPLIT_RADIUS * default_edge_length(mesh)
     size = chord_limited_sizes(mesh, frames, topo, h)
-    strips = thin_strips(mesh, frames, topo)
     for _ in range(MAX_SPLIT_ROUNDS + 1):
         field = _sized_field(frames, smooth_cross_field(mesh, frames, topo, target, weight), size, strips)
         field.singularities = field_singularities(mesh, field)

@@ -37,7 +37,12 @@ def is_faceted(mesh) -> bool:
     if not interior.any():
         return False
     cos = (mesh.frames.n[ef[interior, 0]] * mesh.frames.n[ef[interior, 1]]).sum(1)
-    return bool(_flat_or_sharp(cos, FEATURE_ANGLE_DEG).mean() >= FACETED_SHARE)
+    return _faceted(_flat_or_sharp(cos, FEATURE_ANGLE_DEG))
+
+
+def _faceted(flat_or_sharp: np.ndarray) -> bool:
+    """Whether at least FACETED_SHARE of the interior edges (``flat_or_sharp`` of theirs) are flat or sharp."""
+    return bool(flat_or_sharp.mean() >= FACETED_SHARE)
 
 
 def _flat_or_sharp(cos: np.ndarray, angle_deg: float) -> np.ndarray:
@@ -90,7 +95,7 @@ def crease_chains(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, 
     boundary[topo.edges[(ef < 0).any(axis=1)].ravel()] = True
     flat_sides = bend_ok[topo.face_edges[ef[sharp]]].all(axis=(1, 2))  # per sharp edge: both faces flat
     length = np.linalg.norm(vertices[e[:, 1]] - vertices[e[:, 0]], axis=1)
-    faceted = bend_ok[interior].mean() >= FACETED_SHARE
+    faceted = _faceted(bend_ok[interior])
     cornered = (faceted & _corner_to_corner(e, label, degree, boundary) & (np.bincount(label, weights=~flat_sides) == 0)
                 & (np.bincount(label, weights=length) >= min_cornered_length))
     keep = (np.bincount(label)[label] >= MIN_CHAIN_EDGES) | cornered[label]

@@ -109,7 +109,6 @@ def triangulate_quads(quads: np.ndarray) -> np.ndarray:
 
 
 def quad_area(vertices: np.ndarray, quads: np.ndarray) -> float:
-    """Total area of the quads (q,4) on ``vertices`` (k,3), each as its two triangles across the 0-2 diagonal."""
-    p = vertices[quads]
-    return 0.5 * float(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
-                       + np.linalg.norm(np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]), axis=1).sum())
+    """Total area of the quads (q,4) on ``vertices`` (k,3), each as its two triangles (:func:`triangulate_quads`)."""
+    p = vertices[triangulate_quads(quads)]
+    return 0.5 * float(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())

@@ -20,7 +20,6 @@ __all__ = ["QuadResult", "quadrangulate"]
 MIN_COVERED_AREA = 0.5
 
 
-
 @dataclass
 class QuadResult:
     """Quad mesh (vertices (k,3), quads (q,4)) and a report of every stage."""
