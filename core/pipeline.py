@@ -215,8 +215,8 @@ def run(
     try:
         res, ff = _quadrangulate(mesh, ff, quad_request, symmetry, unmirrored)
     except MeshError as exc:
-        if exc.code != "parametrization_failed" or given_field is not None or ff.provenance.get("method") != "curvature" \
-                or mesh.num_faces > REFINE_MAX_FACES:
+        if exc.code != "parametrization_failed" or given_field is not None \
+                or ff.provenance.get("method") not in ("curvature", "learned") or mesh.num_faces > REFINE_MAX_FACES:
             raise
         return _on_refined_mesh(mesh, ff, field_request, quad_request, progress, exc)
     timings["quadrangulate"] = time.perf_counter() - t
@@ -234,8 +234,9 @@ def run(
     return PipelineOutput(ff, vertices, quads, res.report, quality, timings)
 
 
-#: a computed curvature field whose quad mesh cannot be parametrized on a mesh of at most this many triangles is
-#: computed again, with the same sizes, on the mesh split 4-to-1 (the same surface), at most REFINE_LEVELS times
+#: a computed field whose quad mesh cannot be parametrized on a mesh of at most this many triangles is computed
+#: again, with the same sizes (and the learned field in the same axes), on the mesh split 4-to-1 (the same surface),
+#: at most REFINE_LEVELS times
 REFINE_MAX_FACES = 20_000
 REFINE_LEVELS = 3
 
@@ -244,15 +245,20 @@ def _on_refined_mesh(mesh: TriMesh, ff: FrameField, field_request: FieldRequest,
                      progress: Progress, failure: MeshError) -> PipelineOutput:
     """:func:`run` on ``mesh`` split 4-to-1 (core.mesh.refine) until it succeeds, for a coarse mesh whose fans of
     long triangles leave a pole no ring to split onto (a two-fan cone) or its quads as wide as the part (a 50:1
-    capsule's one-band side). The field keeps the first one's edge length, so the quads keep their size; the field
-    returned is carried back to the input's faces (each child lies in its parent's plane), and the report's
-    ``refined`` entry says what was done. Raises ``failure`` where no level succeeds."""
+    capsule's one-band side), or whose few triangles each get one learned frame that the map cannot follow around
+    their corners (a 20-triangle L-shaped prism). The curvature field keeps the first one's edge length, so the quads
+    keep their size; the learned one the axes it was inferred in. The field returned is carried back to the input's
+    faces (each child lies in its parent's plane), and the report's ``refined`` entry says what was done. Raises
+    ``failure`` where no level succeeds."""
     from core.fields.curvature import default_size
     from core.fields.singularities import field_singularities
     from core.mesh.refine import midpoint_subdivide
 
-    edge_length = field_request.edge_length or default_size(mesh)
-    request = replace(field_request, method="curvature", edge_length=edge_length)
+    if ff.provenance["method"] == "curvature":
+        request = replace(field_request, method="curvature", edge_length=field_request.edge_length or default_size(mesh))
+    else:
+        axes = ff.provenance["axes"]
+        request = replace(field_request, method="learned", up=axes["up"], forward=axes["forward"])
     V, F, parent = mesh.vertices, mesh.faces, np.arange(mesh.num_faces)
     for level in range(1, REFINE_LEVELS + 1):
         V, F, child_parent = midpoint_subdivide(V, F)

@@ -177,7 +177,7 @@ class FieldProvenance(BaseModel):
         None, description="for auto: the mean angle (degrees) by which the network's frames move when the mesh is turned "
                           f"by {TURN_DEG:g}° (core.learned.self_agreement); above {MAX_SELF_DISAGREEMENT_DEG:g} auto uses curvature")
     cones: ConePlacement | None = Field(None, description="for the learned field: where its cones came from")
-    refined: int | None = Field(None, description="for a curvature field's quad mesh: how many times the input was split "
+    refined: int | None = Field(None, description="for a computed field's quad mesh: how many times the input was split "
                                 "4-to-1 (the same surface) because the map failed on its coarse triangles, when it was")
 
 

@@ -5,7 +5,18 @@ import numpy as np
 
 from training.expert_body import BASE_OBJ, MAKEHUMAN, body_q, body_quads, body_triangles
 
-__all__ = ["BASE_OBJ", "MAKEHUMAN", "body_q", "body_quads", "body_triangles", "cube", "grid", "mirror_blob", "sphere", "torus"]
+__all__ = ["BASE_OBJ", "MAKEHUMAN", "body_q", "body_quads", "body_triangles", "cube", "grid", "l_prism", "mirror_blob", "sphere", "torus"]
+
+
+def l_prism():
+    """An L-shaped outline extruded by 0.5 as a CAD exporter writes it: 20 triangles, its caps cut into four each.
+    Returns (V (12, 3), F (20, 3))."""
+    import trimesh
+
+    outline = np.array([(0, 0), (2, 0), (2, 0.7), (0.7, 0.7), (0.7, 2), (0, 2)], float)
+    cap = np.array([(0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5)])
+    prism = trimesh.creation.extrude_triangulation(outline, cap, 0.5)
+    return np.asarray(prism.vertices), np.asarray(prism.faces)
 
 
 def torus(n_major: int = 48, n_minor: int = 24, R: float = 2.0, r: float = 0.7, quads: bool = False):

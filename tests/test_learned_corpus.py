@@ -3,7 +3,7 @@ with as many pieces as the input, closed iff the input is.
 
 The rows are made in code from the MakeHuman body and simple shapes: upright and turned bodies, a body with
 separate spheres (eyeballs), a body standing on a box, a body with a hole, a coarse 1k-face body, a 1M-face body, a body with
-duplicated vertices, a torus (genus 1, not a body) and a genus-2 figure. With no method named (auto), a z-up
+duplicated vertices, a torus (genus 1, not a body), a genus-2 figure and a 20-triangle CAD part. With no method named (auto), a z-up
 body and a body on a box get the learned field in their own axes, a cube and a sphere (far from any body)
 the curvature field, and so does the genus-2 figure, which lies as near the training bodies as the farthest
 test bodies but for which no two of the orientation networks' four votes agree.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from meshes import cube, sphere, torus
+from meshes import cube, l_prism, sphere, torus
 
 from core.learned.self_agreement import MAX_SELF_DISAGREEMENT_DEG
 from core.mesh import validate
@@ -95,6 +95,9 @@ CASES = {
     "duplicated-vertices": (_duplicated_vertices, 48159),
     "torus": (_torus, 19046),
     "genus-2": (double_torus, 21414),
+    # each of its 20 triangles gets one frame, which the map cannot follow around the corners (holes it cannot
+    # close): made again on the mesh split 4-to-1 (report["refined"])
+    "L-prism-20-triangles": (l_prism, 28653),
     "body-1M-faces": (_million, 54150),  # about 2.5 minutes and 4 GB: the input's resolution barely moves the size
 }
 

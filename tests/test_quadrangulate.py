@@ -313,3 +313,21 @@ def test_a_quad_mesh_covering_a_sliver_of_the_surface_is_a_failed_map(torus_case
     with pytest.raises(MeshError) as err:
         quadrangulate(mesh, ff)
     assert err.value.code == "parametrization_failed" and "covers only 0 % of the surface" in err.value.detail
+
+
+def test_a_closed_surface_whose_quads_keep_many_holes_is_refused():
+    """Holes left open on a closed input are a failed map (parametrization_failed, so the pipeline's retries take
+    over) once they hold more than MAX_OPEN_EDGE_SHARE of the edges; an odd hole or two, or any hole of an open
+    input, is not."""
+    from core.quadrangulate import MAX_OPEN_EDGE_SHARE, _refuse_open
+
+    closed, open_grid = validate(*sphere(2)), validate(*grid(quads=False))
+    quads = 10_000
+    allowed = int(MAX_OPEN_EDGE_SHARE * 2 * quads)
+    few = [{"size": 5, "reason": "odd length"}] * (allowed // 5)
+    many = few + [{"size": 5, "reason": "odd length"}]
+    _refuse_open(closed, quads, few, quads)
+    _refuse_open(open_grid, quads, many, quads)
+    with pytest.raises(MeshError) as err:
+        _refuse_open(closed, quads, many, quads)
+    assert err.value.code == "parametrization_failed" and f"{len(many)} holes ({5 * len(many)} edges)" in err.value.detail

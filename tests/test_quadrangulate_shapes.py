@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 import trimesh
+from meshes import l_prism
 
 from core.errors import MeshError
 from core.mesh import validate
@@ -26,12 +27,6 @@ def _prism(outline: np.ndarray, height: float, centre: bool = False) -> trimesh.
         points = outline
         cap = np.array([(0, i, i + 1) for i in range(1, n - 1)])
     return trimesh.creation.extrude_triangulation(points, cap, height)
-
-
-def _l_prism() -> trimesh.Trimesh:
-    outline = np.array([(0, 0), (2, 0), (2, 0.7), (0.7, 0.7), (0.7, 2), (0, 2)], float)
-    cap = np.array([(0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5)])
-    return trimesh.creation.extrude_triangulation(outline, cap, 0.5)
 
 
 def _star(points: int = 5) -> np.ndarray:
@@ -81,7 +76,7 @@ class Expected:
 CASES: dict[str, tuple] = {
     # each crease one edge from corner to corner: they are iso-lines, the quads are the box
     "box-12-triangles": (lambda: trimesh.creation.box((1.0, 1.0, 1.0)), Expected((60, 110), 0.005, 8)),
-    "L-prism-20-triangles": (_l_prism, Expected((70, 140), 0.06)),  # its diagonal plane cuts the cap's creases at 45°
+    "L-prism-20-triangles": (lambda: trimesh.Trimesh(*l_prism(), process=False), Expected((70, 140), 0.06)),  # its diagonal plane cuts the cap's creases at 45°
     # its fan from the centre folds a tenth of the map's triangles: split once
     "star-prism": (lambda: _prism(_star(), 0.5, centre=True), Expected((100, 250), 0.04, refined=1)),
     # the rim between two creases is 0.02 wide, the quads about 0.13: one row across, not a fold

@@ -18,6 +18,9 @@ __all__ = ["QuadResult", "quadrangulate"]
 #: a quad mesh covering less than this share of the input's area is a failed map, not a result (a good one covers
 #: 0.89-1.0 of it: quads cut the corners of coarse inputs)
 MIN_COVERED_AREA = 0.5
+#: ... or, for a closed input, when the holes the filling could not close hold more than this share of its edges
+#: (two per quad): a map folded in many places, not an odd hole or two
+MAX_OPEN_EDGE_SHARE = 1e-3
 
 
 @dataclass
@@ -71,6 +74,7 @@ def quadrangulate(
             f"The quad mesh covers only {100 * covered:.0f} % of the surface's area ({len(quads)} quads, about "
             f"{param.report['expected_quads']:.0f} expected): the map folded where it could not follow the field.",
         )
+    _refuse_open(mesh, len(quads), checks["holes"]["holes_left"], param.report["expected_quads"])
     irregular = irregular_vertices(quads, len(vertices))
     report = {
         "faces": int(len(quads)),
@@ -92,3 +96,15 @@ def quadrangulate(
         "checks": checks,
     }
     return QuadResult(vertices=vertices, quads=quads, report=report)
+
+
+def _refuse_open(mesh: TriMesh, num_quads: int, holes_left: list[dict], expected_quads: float) -> None:
+    """``parametrization_failed`` where a closed input's quad mesh keeps more open edges than MAX_OPEN_EDGE_SHARE."""
+    open_edges = sum(hole["size"] for hole in holes_left)
+    if len(mesh.topology.boundary_edges) or open_edges <= MAX_OPEN_EDGE_SHARE * 2 * num_quads:
+        return
+    raise MeshError(
+        "parametrization_failed",
+        f"The quad mesh of this closed surface keeps {len(holes_left)} holes ({open_edges} edges) that could not be "
+        f"closed ({num_quads} quads, about {expected_quads:.0f} expected): the map folded where it could not follow the field.",
+    )
