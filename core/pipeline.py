@@ -185,8 +185,10 @@ def run(
     quad_request: QuadRequest | None,
     given_field: FrameField | None = None,
     progress: Progress = lambda stage, fraction: None,
+    refine: bool = True,
 ) -> PipelineOutput:
-    """The given field (or the requested one), then, with a ``quad_request``, the quad mesh and its quality."""
+    """The given field (or the requested one), then, with a ``quad_request``, the quad mesh and its quality; where
+    the map fails on a coarse mesh and ``refine`` holds, on the mesh split 4-to-1 (:func:`_on_refined_mesh`)."""
     from core.quality.report import quality_report
     from core.quality.symmetry import symmetry_report
 
@@ -215,7 +217,7 @@ def run(
     try:
         res, ff = _quadrangulate(mesh, ff, quad_request, symmetry, unmirrored)
     except MeshError as exc:
-        if exc.code != "parametrization_failed" or given_field is not None \
+        if not refine or exc.code != "parametrization_failed" or given_field is not None \
                 or ff.provenance.get("method") not in ("curvature", "learned") or mesh.num_faces > REFINE_MAX_FACES:
             raise
         return _on_refined_mesh(mesh, ff, field_request, quad_request, progress, exc)
@@ -266,7 +268,7 @@ def _on_refined_mesh(mesh: TriMesh, ff: FrameField, field_request: FieldRequest,
         if len(F) > 4 * REFINE_MAX_FACES:
             break
         try:
-            out = run(TriMesh(V, F), request, quad_request, progress=progress)
+            out = run(TriMesh(V, F), request, quad_request, progress=progress, refine=False)
         except MeshError as exc:
             if exc.code != "parametrization_failed":
                 raise

@@ -115,3 +115,22 @@ def test_shape_gives_its_stated_outcome(name):
     assert topology["closed"] == expected.closed and topology["components"] == expected.components
     assert sum(out.report["irregular_vertices"].values()) <= expected.irregular
     assert hausdorff(mesh.vertices, mesh.faces, out.vertices, out.quads)["two_sided"] <= expected.hausdorff
+
+
+def test_a_mesh_the_map_always_fails_on_is_split_at_most_refine_levels_times(monkeypatch):
+    """The retry on the split mesh does not retry again inside itself: one try on the input, then one per level,
+    each on a mesh four times finer, then the first failure."""
+    import core.pipeline as pipeline
+
+    tried: list[int] = []
+
+    def failing(mesh, ff, request, symmetry, unmirrored):
+        tried.append(mesh.num_faces)
+        raise MeshError("parametrization_failed", f"failed on {mesh.num_faces} triangles")
+
+    monkeypatch.setattr(pipeline, "_quadrangulate", failing)
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    with pytest.raises(MeshError) as err:
+        run(validate(np.asarray(box.vertices), np.asarray(box.faces)), FieldRequest("curvature"), QuadRequest())
+    assert tried == [12 * 4**level for level in range(pipeline.REFINE_LEVELS + 1)]
+    assert err.value.detail == "failed on 12 triangles"
