@@ -217,3 +217,18 @@ def test_an_unknown_pose_range_is_refused(tmp_path):
     with pytest.raises(MeshError) as err:
         build_dataset(MAKEHUMAN, tmp_path / "d", 1, 0, 0, 8000, poses="crazy")
     assert err.value.code == "invalid_parameter"
+
+
+def test_a_share_of_random_poses_spread_the_legs_in_a_split():
+    """About a third of the random poses turn the two upper legs by the same angle in opposite senses (a split):
+    legs turned by more than 30° about nearly opposite axes, which independent random turns give about one pose in
+    eighteen, come in about one pose in four."""
+    from training.random_pose import SPLIT_SHARE, random_limb_pose
+
+    def split_like(turns) -> bool:
+        left, right = np.asarray(turns["upperleg01.L"]), np.asarray(turns["upperleg01.R"])
+        lengths = np.linalg.norm(left), np.linalg.norm(right)
+        return min(lengths) > np.radians(30.0) and left @ right / (lengths[0] * lengths[1]) < -0.8
+
+    share = np.mean([split_like(random_limb_pose(np.random.default_rng(seed))["turns"]) for seed in range(600)])
+    assert SPLIT_SHARE / 2 < share < SPLIT_SHARE

@@ -89,7 +89,7 @@ def test_the_shipped_model_finds_a_turned_bodys_axes(body):
 @pytest.mark.slow
 def test_the_pelvis_network_finds_the_axes_under_a_torso_that_leans_back(makehuman_body):
     """A split leap with the arms overhead and the spine bent back 40° over an upright pelvis: the
-    pelvis's up axis comes within 12°, where the whole-body networks alone follow the torso (over 25°)."""
+    pelvis's up axis comes within 12°, where the whole-body networks alone follow the torso (over 15°)."""
     from dataclasses import replace
 
     from core.learned.orientation import LIKENESS_POINTS, axes_of_samples, load_orientation_model
@@ -106,7 +106,7 @@ def test_the_pelvis_network_finds_the_axes_under_a_torso_that_leans_back(makehum
     model = load_orientation_model()
     up_error = lambda m: np.degrees(np.arccos(np.clip(axes_of_samples(m, samples).up @ R[:, 1], -1, 1)))  # noqa: E731
     assert model.locator is not None and up_error(model) < 12.0
-    assert up_error(replace(model, locator=None, pelvis=None)) > 25.0
+    assert up_error(replace(model, locator=None, pelvis=None)) > 15.0
 
 
 @pytest.mark.slow

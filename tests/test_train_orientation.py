@@ -1,9 +1,10 @@
 """`quadfield train-orientation` end to end on a handful of bodies: data with pelvises, four networks, a
-checkpoint the estimator loads, and --networks-from keeping what a checkpoint has."""
+checkpoint the estimator loads, and --networks-from keeping what a checkpoint has but for --retrain."""
 import numpy as np
 import pytest
 import torch
 
+from core.errors import MeshError
 from core.learned.orientation import load_orientation_model
 from training.orientation import OrientationTrainOptions, cached_point_sets, train_orientation
 
@@ -32,3 +33,14 @@ def test_train_orientation_writes_a_loadable_checkpoint_and_keeps_given_networks
     a, b = torch.load(options.out, weights_only=True), torch.load(kept.out, weights_only=True)
     for key in ("coarse", "fine", "locator", "pelvis"):
         assert all(torch.equal(a[key][k], b[key][k]) for k in a[key])
+
+    again = OrientationTrainOptions(**{**kept.__dict__, "out": str(tmp_path / "c.pt"), "retrain": ("fine", "pelvis"), "seed": 5})
+    train_orientation(again)
+    c = torch.load(again.out, weights_only=True)
+    for key in ("coarse", "locator"):
+        assert all(torch.equal(a[key][k], c[key][k]) for k in a[key])
+    for key in ("fine", "pelvis"):
+        assert not all(torch.equal(a[key][k], c[key][k]) for k in a[key])
+    with pytest.raises(MeshError) as err:
+        train_orientation(OrientationTrainOptions(**{**kept.__dict__, "retrain": ("tail",)}))
+    assert err.value.code == "invalid_parameter"

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
+from core.errors import MeshError
 from core.learned.orientation import (
     LIKENESS_POINTS,
     NETWORKS,
@@ -78,6 +79,8 @@ class OrientationTrainOptions:
     processes: int = 2
     #: take the networks this checkpoint has, train the others, and rebuild the bank and the calibration
     networks_from: str | None = None
+    #: networks (of core.learned.orientation.NETWORKS) to train anew even where ``networks_from`` has them
+    retrain: tuple[str, ...] = ()
 
 
 _MODEL = None
@@ -249,15 +252,20 @@ def networks_of(path: str, config: OrientationConfig) -> tuple[dict[str, torch.n
 
 
 def train_orientation(options: OrientationTrainOptions) -> dict:
-    """Build (or reuse) the data, train the networks (or take those ``options.networks_from`` has),
-    calibrate the likeness on the validation bodies and write the checkpoint."""
+    """Build (or reuse) the data, train the networks (or take those ``options.networks_from`` has, but for
+    ``options.retrain``), calibrate the likeness on the validation bodies and write the checkpoint."""
+    unknown = sorted(set(options.retrain) - set(NETWORKS))
+    if unknown:
+        raise MeshError("invalid_parameter", f"Unknown orientation network(s) {', '.join(unknown)} to retrain; "
+                        f"use {', '.join(NETWORKS)}.")
     torch.set_num_threads(max(1, options.threads))
     train, val = cached_point_sets(options)
     config = OrientationConfig()
-    trained_with = {k: v for k, v in asdict(options).items() if k not in ("makehuman", "out", "cache", "networks_from")}
+    trained_with = {k: v for k, v in asdict(options).items() if k not in ("makehuman", "out", "cache", "networks_from", "retrain")}
     nets: dict[str, torch.nn.Module] = {}
     if options.networks_from:
         nets, trained_with = networks_of(options.networks_from, config)
+        nets = {key: net for key, net in nets.items() if key not in options.retrain}
     draws = {
         "coarse": (lambda rng: batch(train.samples, config.points, True, options.batch, rng), options.coarse_steps),
         "fine": (lambda rng: batch(train.samples, config.points, False, options.batch, rng), options.fine_steps),

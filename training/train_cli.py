@@ -77,6 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--networks-from", default=None, metavar="CKPT",
                    help="keep the networks this orientation checkpoint has, train the others, rebuild the likeness bank and its calibration")
+    p.add_argument("--retrain", nargs="+", default=(), metavar="NETWORK", choices=("coarse", "fine", "locator", "pelvis"),
+                   help="with --networks-from: train these anew all the same")
     p.set_defaults(func=_cmd_train_orientation)
 
     p = sub.add_parser("train-cones", help="train the cone head (where the expert's irregular vertices are) on the frozen frame network")
@@ -116,7 +118,7 @@ def _cmd_train_orientation(args) -> int:
         makehuman=args.makehuman, out=args.out, cache=args.cache, bodies=args.bodies, wide_bodies=args.wide_bodies,
         random_pose_bodies=args.random_pose_bodies, val_bodies=args.val_bodies, coarse_steps=args.coarse_steps, fine_steps=args.fine_steps,
         locator_steps=args.locator_steps, pelvis_steps=args.pelvis_steps, threads=args.threads,
-        processes=args.processes, seed=args.seed, networks_from=args.networks_from))
+        processes=args.processes, seed=args.seed, networks_from=args.networks_from, retrain=tuple(args.retrain)))
     return 0
 
 
