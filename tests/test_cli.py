@@ -110,3 +110,18 @@ def test_a_core_command_is_parsed_without_reading_the_entry_points():
     everything = commands(build_parser(None))
     assert core < everything and {"train", "serve", "dataset"} <= everything
     assert commands(build_parser(["train", "--data", "d"])) == everything
+
+
+def test_quad_says_when_the_mesh_was_split_before_its_quads_were_made(tmp_path):
+    """A cone of two 128-triangle fans: the map fails on the input and succeeds on the mesh split once; the command
+    prints so (and the report has it), where a mesh quadrangulated as it is prints no such line."""
+    import trimesh
+
+    cone = trimesh.creation.cone(radius=0.5, height=1.5, sections=128)
+    write_obj(tmp_path / "cone.obj", np.asarray(cone.vertices), np.asarray(cone.faces))
+    out = run("quad", str(tmp_path / "cone.obj"), "-o", str(tmp_path / "q.obj"), "--report", str(tmp_path / "r.json"))
+    assert "made on the mesh split 4-to-1 1 time(s), 1024 triangles: " in out.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["refined"]["levels"] == 1
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    write_obj(tmp_path / "box.obj", np.asarray(box.vertices), np.asarray(box.faces))
+    assert "split 4-to-1" not in run("quad", str(tmp_path / "box.obj"), "-o", str(tmp_path / "b.obj")).stdout

@@ -54,6 +54,9 @@ def _cmd_quad(args) -> int:
             json.dump(out.report, fh, indent=1)
     print_provenance(out.field.provenance)
     print_symmetry(out.report["symmetry"])
+    refined = out.report.get("refined")
+    if refined:
+        print(f"made on the mesh split 4-to-1 {refined['levels']} time(s), {refined['faces']} triangles: {refined['reason']}")
     checks, sizes = out.report["checks"], out.report["sizes"]
     print(f"sizes from {sizes['from']} (scale {sizes['scale']:.3g}): {sizes['expected_quads']:.0f} quads expected")
     print(
