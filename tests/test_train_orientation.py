@@ -41,6 +41,14 @@ def test_train_orientation_writes_a_loadable_checkpoint_and_keeps_given_networks
         assert all(torch.equal(a[key][k], c[key][k]) for k in a[key])
     for key in ("fine", "pelvis"):
         assert not all(torch.equal(a[key][k], c[key][k]) for k in a[key])
+    # the retrained networks start from the seed's weights, whatever the given checkpoint held before
+    partial = {key: value for key, value in a.items() if key not in ("fine", "pelvis")}
+    torch.save(partial, tmp_path / "partial.pt")
+    same = OrientationTrainOptions(**{**again.__dict__, "out": str(tmp_path / "d.pt"), "networks_from": str(tmp_path / "partial.pt")})
+    train_orientation(same)
+    d = torch.load(same.out, weights_only=True)
+    for key in ("fine", "pelvis"):
+        assert all(torch.equal(c[key][k], d[key][k]) for k in c[key])
     with pytest.raises(MeshError) as err:
         train_orientation(OrientationTrainOptions(**{**kept.__dict__, "retrain": ("tail",)}))
     assert err.value.code == "invalid_parameter"

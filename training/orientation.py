@@ -274,6 +274,7 @@ def train_orientation(options: OrientationTrainOptions) -> dict:
     }
     for k, (key, (draw, steps)) in enumerate(draws.items()):
         if key not in nets:
+            torch.manual_seed(options.seed + k)  # initial weights from the seed alone, not from what was loaded before
             nets[key] = train_net(NETWORKS[key](config), draw, steps, options.lr, options.seed + k, key)
             trained_with[f"{key}_steps"] = steps
     picks = np.random.default_rng(options.seed).choice(len(train.samples), min(BANK_SIZE, len(train.samples)), replace=False)
