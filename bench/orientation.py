@@ -5,7 +5,7 @@
 
 The val split's first ``--bodies`` bodies (training.dataset.plan: val subjects in val poses, benchmark.bvh split
 leaps and pose-unit blends with held-out units), each turned by the same three uniformly random rotations as the
-checkpoint's own ``val_metrics`` (training.orientation.up_errors), no axes declared. With ``--tilt-deg``, a second
+checkpoint's own ``val_metrics`` (training.orientation.validation_turns), no axes declared. With ``--tilt-deg``, a second
 set: the same bodies with their pelvis bones and everything below them turned against the root by a random turn of
 at most that many degrees (as an animation's hips joint turns them: the root, the lowest spine bone and the body's
 own axes stay). Prints, per checkpoint and set, the share of up axes within 10° of the body's own, for all bodies
@@ -42,7 +42,8 @@ def val_bodies(makehuman: str, count: int, tilt_deg: float) -> tuple[np.ndarray,
         V, skel, G = model._posed_skeleton(sample_shape(model, spec), pose)
         axis = rng.normal(size=3)
         tilt = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(rng.uniform(0.0, tilt_deg))).as_matrix()
-        below = _subtree(skel.parent, [skel.index()[b] for b in PELVIS_BONES])
+        pelvis = [skel.index()[b] for b in PELVIS_BONES]
+        below = sorted(set(pelvis).union(*(model._descendants(skel, j) for j in pelvis)))
         G[below] = tilt @ G[below]
         points, _, _ = normalised_surface_samples(model.skin(V, skel, G), triangulate_quads(model.body_quads), DATA_POINTS, seed=k)
         samples.append(points.astype(np.float32))
@@ -50,27 +51,12 @@ def val_bodies(makehuman: str, count: int, tilt_deg: float) -> tuple[np.ndarray,
     return np.stack(samples), groups
 
 
-def _subtree(parent: list[int], roots: list[int]) -> np.ndarray:
-    inside = np.zeros(len(parent), bool)
-    inside[roots] = True
-    for j, p in enumerate(parent):  # parents come first
-        if p >= 0 and inside[p]:
-            inside[j] = True
-    return np.flatnonzero(inside)
-
-
 def up_errors_deg(checkpoint: str, samples: np.ndarray) -> np.ndarray:
     """(bodies, 3) up-axis errors of the estimate under the checkpoint's validation turns."""
-    from core.learned.orientation import LIKENESS_POINTS, axes_of_samples, load_orientation_model, turn
-    from training.orientation import random_rotations
+    from core.learned.orientation import LIKENESS_POINTS, load_orientation_model
+    from training.orientation import estimate_errors, validation_turns
 
-    model = load_orientation_model(checkpoint)
-    errors = np.empty((len(samples), 3))
-    for k, body in enumerate(samples):
-        for r, R in enumerate(random_rotations(3, None, np.random.default_rng(10_000 + k))):
-            est = axes_of_samples(model, turn(body[:LIKENESS_POINTS], R))
-            errors[k, r] = np.degrees(np.arccos(np.clip(est.rotation[1] @ R.T[1], -1, 1)))
-    return errors
+    return estimate_errors(load_orientation_model(checkpoint), samples[:, :LIKENESS_POINTS], validation_turns(len(samples)))[0]
 
 
 def main() -> None:

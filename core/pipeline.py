@@ -217,8 +217,7 @@ def run(
     try:
         res, ff = _quadrangulate(mesh, ff, quad_request, symmetry, unmirrored)
     except MeshError as exc:
-        if not refine or exc.code != "parametrization_failed" or given_field is not None \
-                or ff.provenance.get("method") not in ("curvature", "learned") or mesh.num_faces > REFINE_MAX_FACES:
+        if not refine or exc.code != "parametrization_failed" or given_field is not None or mesh.num_faces > REFINE_MAX_FACES:
             raise
         return _on_refined_mesh(mesh, ff, field_request, quad_request, progress, exc)
     timings["quadrangulate"] = time.perf_counter() - t

@@ -228,20 +228,33 @@ def locator_error(locator: PelvisLocator, sets: PointSets, points: int) -> float
     return float(np.linalg.norm(found - sets.pelvis, axis=1).mean())
 
 
-def up_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -> dict:
-    """Estimate each body turned by each rotation: up-axis and whole-rotation errors (degrees), body distances."""
-    up_err, rot_err, distances = [], [], []
+def validation_turns(bodies: int) -> np.ndarray:
+    """(bodies, 3, 3, 3): the three uniformly random rotations each validation body is estimated under, the same in
+    every run (body k's from seed 10 000 + k)."""
+    return np.stack([random_rotations(3, None, np.random.default_rng(10_000 + k)) for k in range(bodies)])
+
+
+def estimate_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Estimate each body turned by each of its rotations: (bodies, turns) up-axis and whole-rotation errors
+    (degrees) and body distances."""
+    shape = turns.shape[:2]
+    up_err, rot_err, distances = np.empty(shape), np.empty(shape), np.empty(shape)
     for k, body in enumerate(samples):
-        for R in turns[k]:
+        for r, R in enumerate(turns[k]):
             est = axes_of_samples(model, turn(body, R))
             truth = R.T  # the turned mesh's own axes back to the network's
-            up_err.append(np.degrees(np.arccos(np.clip(est.rotation[1] @ truth[1], -1, 1))))
-            rot_err.append(float(rotation_angles_deg(est.rotation, truth)))
-            distances.append(est.body_distance)
-    up_err, rot_err = np.asarray(up_err), np.asarray(rot_err)
+            up_err[k, r] = np.degrees(np.arccos(np.clip(est.rotation[1] @ truth[1], -1, 1)))
+            rot_err[k, r] = float(rotation_angles_deg(est.rotation, truth))
+            distances[k, r] = est.body_distance
+    return up_err, rot_err, distances
+
+
+def up_errors(model: OrientationModel, samples: np.ndarray, turns: np.ndarray) -> dict:
+    """:func:`estimate_errors` summed up: up-axis and whole-rotation errors (degrees), and the body distances."""
+    up_err, rot_err, distances = (a.ravel() for a in estimate_errors(model, samples, turns))
     return {"estimates": len(up_err), "up_mean_deg": float(up_err.mean()), "up_p98_deg": float(np.percentile(up_err, 98)),
             "up_within_10_deg": float((up_err <= 10).mean()), "rotation_median_deg": float(np.median(rot_err)),
-            "rotation_p98_deg": float(np.percentile(rot_err, 98)), "distances": distances}
+            "rotation_p98_deg": float(np.percentile(rot_err, 98)), "distances": distances.tolist()}
 
 
 def networks_of(path: str, config: OrientationConfig) -> tuple[dict[str, torch.nn.Module], dict]:
@@ -280,8 +293,7 @@ def train_orientation(options: OrientationTrainOptions) -> dict:
     picks = np.random.default_rng(options.seed).choice(len(train.samples), min(BANK_SIZE, len(train.samples)), replace=False)
     bank = train.samples[picks, :LIKENESS_POINTS, :3]
     uncalibrated = OrientationModel(config, nets["coarse"], nets["fine"], bank, np.zeros(1), {}, nets["locator"], nets["pelvis"])
-    turns = np.stack([random_rotations(3, None, np.random.default_rng(10_000 + k)) for k in range(len(val.samples))])
-    metrics = up_errors(uncalibrated, val.samples[:, :LIKENESS_POINTS], turns)
+    metrics = up_errors(uncalibrated, val.samples[:, :LIKENESS_POINTS], validation_turns(len(val.samples)))
     val_distances = np.sort(np.asarray(metrics.pop("distances")))
     metrics["val_distance_median"] = float(np.median(val_distances))
     metrics["val_distance_max"] = float(val_distances[-1])

@@ -77,8 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--networks-from", default=None, metavar="CKPT",
                    help="keep the networks this orientation checkpoint has, train the others, rebuild the likeness bank and its calibration")
-    p.add_argument("--retrain", nargs="+", default=(), metavar="NETWORK", choices=("coarse", "fine", "locator", "pelvis"),
-                   help="with --networks-from: train these anew all the same")
+    p.add_argument("--retrain", nargs="+", default=(), metavar="NETWORK",
+                   help="with --networks-from: train these (coarse, fine, locator, pelvis) anew all the same")
     p.set_defaults(func=_cmd_train_orientation)
 
     p = sub.add_parser("train-cones", help="train the cone head (where the expert's irregular vertices are) on the frozen frame network")
