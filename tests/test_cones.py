@@ -150,12 +150,14 @@ def test_the_rows_cache_is_read_only_for_the_backbone_that_wrote_it(tmp_path):
     write_cube_sample(tmp_path / "s0.npz", 14, 6, 1.0, 0)
     files, cache = [tmp_path / "s0.npz"], tmp_path / "rows.npz"
     model, _ = load_checkpoint()
-    X, T = training_rows(model, files, np.random.default_rng(0), str(cache))
+    X = training_rows(model, files, np.random.default_rng(0), str(cache), components=8).inputs
     with np.load(cache) as z:
         stored = dict(z)
-    np.savez(cache, **{**stored, "features": stored["features"] + 1.0})
-    again, _ = training_rows(model, files, np.random.default_rng(0), str(cache))
+    np.savez(cache, **{**stored, "inputs": stored["inputs"] + 1.0})
+    again = training_rows(model, files, np.random.default_rng(0), str(cache), components=8).inputs
     assert torch.equal(again, X + 1.0)  # same backbone: the cached rows
-    np.savez(cache, **{**stored, "features": stored["features"] + 1.0, "backbone": np.array("another network")})
-    fresh, _ = training_rows(model, files, np.random.default_rng(0), str(cache))
+    np.savez(cache, **{**stored, "inputs": stored["inputs"] + 1.0, "backbone": np.array("another network")})
+    fresh = training_rows(model, files, np.random.default_rng(0), str(cache), components=8).inputs
     assert torch.equal(fresh, X)  # another backbone: computed anew
+    other = training_rows(model, files, np.random.default_rng(0), str(cache), components=4).inputs
+    assert other.shape[1] == X.shape[1] - 5 * 4  # fewer components: computed anew

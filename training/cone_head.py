@@ -1,7 +1,9 @@
 """`quadfield train-cones`: the cone head (core.learned.cone_head) on the frozen frame network.
 
 Data: every training sample's triangle mesh T'' through the frame network
-(:meth:`core.learned.network.FrameFieldNet.with_features`), and per face where the expert's
+(:meth:`core.learned.network.FrameFieldNet.with_features`), the features gathered around each face
+(:func:`core.learned.cone_context.cone_inputs`, with the principal directions of the features of the
+first :attr:`ConeTrainOptions.projection_samples` training samples), and per face where the expert's
 irregular vertices are (valence 3: index +¼, valence 5: −¼, from the sample's quad mesh Q): for
 each sign the distance from the face's barycenter to the nearest one and its offset in the
 face's (x, y) frame, in the network's normalisation. Faces within :data:`KEEP_NEAR` of a cone are
@@ -26,8 +28,10 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from core.learned.cone_context import cone_inputs, principal_projection
 from core.learned.cone_head import (
     CONE_HEAD_FORMAT,
+    CONTEXT_COMPONENTS,
     NEAR,
     OFFSET_REACH,
     OFFSET_UNIT,
@@ -67,6 +71,9 @@ class ConeTrainOptions:
     hold: float = 0.3
     threads: int = 1
     seed: int = 0
+    #: principal components the neighbourhood blocks gather, and the training samples they are found on
+    components: int = CONTEXT_COMPONENTS
+    projection_samples: int = 40
     #: .npz file holding the training rows: read when it exists, else written after they are built
     rows_cache: str | None = None
 
@@ -111,27 +118,49 @@ def cone_targets(p: np.ndarray, x: np.ndarray, y: np.ndarray, cones: ExpertCones
     return np.stack(cols, 1).astype(np.float32)
 
 
+@dataclass
+class SamplePass:
+    """One sample through the frame network, in the network's normalisation: per-face features (m, c), the
+    faces (m, 3), their barycenters and frame axes (m, 3 each), and the expert's cones."""
+
+    features: np.ndarray
+    faces: np.ndarray
+    p: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    cones: ExpertCones
+
+    def head_inputs(self, mean: np.ndarray, projection: np.ndarray) -> np.ndarray:
+        """The cone head's inputs (m, c + 5k) with the projection ``mean`` (c,), ``projection`` (c, k)."""
+        return cone_inputs(self.features, self.p, self.x, self.y, self.faces, mean, projection)
+
+
 @torch.no_grad()
-def sample_pass(model, path: Path) -> tuple[torch.Tensor, tuple[np.ndarray, np.ndarray, np.ndarray], ExpertCones]:
-    """One sample through the frame network: per-face features (m, c), the faces' (p, x, y) and the
-    expert's cones, all in the network's normalisation."""
+def sample_pass(model, path: Path) -> SamplePass:
+    """One sample through the frame network (:class:`SamplePass`)."""
     with np.load(path, allow_pickle=False) as z:
         V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
         QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
     mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
     _, features = model.with_features(mi)
     as_np = lambda t: t.numpy().astype(np.float64)
-    return features, (as_np(mi.p), as_np(mi.x), as_np(mi.y)), expert_cones(QV, QF, mi.center, mi.scale)
+    return SamplePass(as_np(features), F, as_np(mi.p), as_np(mi.x), as_np(mi.y), expert_cones(QV, QF, mi.center, mi.scale))
 
 
-def sample_rows(model, path: Path, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """(features (k, c) float16, targets (k, 6)) of one sample's faces within KEEP_NEAR of a cone and of
-    a FAR_SHARE of the rest."""
-    features, (p, x, y), cones = sample_pass(model, path)
-    targets = cone_targets(p, x, y, cones)
+def fit_projection(model, files: list[Path], components: int) -> tuple[np.ndarray, np.ndarray]:
+    """(mean (c,), projection (c, k)): the leading principal directions of every 8th face's features on ``files``."""
+    samples = np.concatenate([sample_pass(model, f).features[::8] for f in files])
+    return principal_projection(samples, components)
+
+
+def sample_rows(model, path: Path, rng: np.random.Generator, mean: np.ndarray, projection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(head inputs (k, c + 5k) float16, targets (k, 6)) of one sample's faces within KEEP_NEAR of a cone and
+    of a FAR_SHARE of the rest."""
+    sample = sample_pass(model, path)
+    targets = cone_targets(sample.p, sample.x, sample.y, sample.cones)
     near = (targets[:, 0::3] < KEEP_NEAR).any(axis=1)
-    keep = np.nonzero(near | (rng.random(len(p)) < FAR_SHARE))[0]
-    return features.numpy()[keep].astype(np.float16), targets[keep]
+    keep = np.nonzero(near | (rng.random(len(sample.p)) < FAR_SHARE))[0]
+    return sample.head_inputs(mean, projection)[keep].astype(np.float16), targets[keep]
 
 
 def cone_loss(out: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
@@ -166,8 +195,9 @@ def val_outputs(model, head: ConeHead, files: list[Path]) -> list[tuple[np.ndarr
     """Per validation mesh: the head's outputs, the faces' (p, x, y) and the expert's cones."""
     rows = []
     for path in files:
-        features, faces, cones = sample_pass(model, path)
-        rows.append((head(features).double().numpy(), faces, cones))
+        sample = sample_pass(model, path)
+        inputs = head.inputs(sample.features, sample.p, sample.x, sample.y, sample.faces)
+        rows.append((head(torch.from_numpy(inputs)).double().numpy(), (sample.p, sample.x, sample.y), sample.cones))
     return rows
 
 
@@ -184,20 +214,34 @@ def detection_metrics(rows, detection: Detection) -> dict:
             "precision_4": float(s[1, 1]), "f1_2": float(f1), "cones": float(np.mean(counts))}
 
 
-def training_rows(model, files: list[Path], rng: np.random.Generator, cache: str | None) -> tuple[torch.Tensor, torch.Tensor]:
-    """(features, targets) of all training samples' kept faces; from ``cache`` when it holds the same files
-    read by the same frame network (its features change with every retrained backbone)."""
+@dataclass
+class TrainingRows:
+    """All training samples' kept faces: head inputs (r, c + 5k) float16, targets (r, 6), and the projection
+    (mean (c,), projection (c, k)) the inputs were gathered with."""
+
+    inputs: torch.Tensor
+    targets: torch.Tensor
+    mean: np.ndarray
+    projection: np.ndarray
+
+
+def training_rows(model, files: list[Path], rng: np.random.Generator, cache: str | None, components: int = CONTEXT_COMPONENTS,
+                  projection_samples: int = 40) -> TrainingRows:
+    """The :class:`TrainingRows` of ``files``; from ``cache`` when it holds the same files read by the same frame
+    network with as many components (its features change with every retrained backbone)."""
     names, backbone = np.array([str(f) for f in files]), np.array(backbone_fingerprint(model))
     if cache and Path(cache).is_file():
         with np.load(cache, allow_pickle=False) as z:
-            if np.array_equal(z["files"], names) and "backbone" in z.files and str(z["backbone"]) == str(backbone):
-                return torch.from_numpy(z["features"]), torch.from_numpy(z["targets"])
-    parts = [sample_rows(model, f, rng) for f in files]
+            if (np.array_equal(z["files"], names) and "backbone" in z.files and str(z["backbone"]) == str(backbone)
+                    and "projection" in z.files and z["projection"].shape[1] == components):
+                return TrainingRows(torch.from_numpy(z["inputs"]), torch.from_numpy(z["targets"]), z["mean"], z["projection"])
+    mean, projection = fit_projection(model, files[:projection_samples], components)
+    parts = [sample_rows(model, f, rng, mean, projection) for f in files]
     X, T = np.concatenate([x for x, _ in parts]), np.concatenate([t for _, t in parts])
     if cache:
         Path(cache).parent.mkdir(parents=True, exist_ok=True)
-        np.savez(cache, features=X, targets=T, files=names, backbone=backbone)
-    return torch.from_numpy(X), torch.from_numpy(T)
+        np.savez(cache, inputs=X, targets=T, files=names, backbone=backbone, mean=mean, projection=projection)
+    return TrainingRows(torch.from_numpy(X), torch.from_numpy(T), mean, projection)
 
 
 def train_cones(options: ConeTrainOptions) -> dict:
@@ -208,9 +252,12 @@ def train_cones(options: ConeTrainOptions) -> dict:
     model, meta = load_checkpoint(options.checkpoint)
     t0 = time.perf_counter()
     files = [f for folder in options.data for f in sample_files(folder)]
-    X, T = training_rows(model, files, rng, options.rows_cache)
+    rows = training_rows(model, files, rng, options.rows_cache, options.components, options.projection_samples)
+    X, T = rows.inputs, rows.targets
     print(json.dumps({"samples": len(files), "rows": len(X), "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
-    head = ConeHead(X.shape[1], options.width)
+    head = ConeHead(rows.projection.shape[0], options.components, options.width)
+    head.context_mean.copy_(torch.from_numpy(rows.mean))
+    head.context_projection.copy_(torch.from_numpy(rows.projection))
     sample = X[torch.randperm(len(X))[:200_000]].float()
     head.feature_mean.copy_(sample.mean(0))
     head.feature_std.copy_(sample.std(0) + 1e-3)
@@ -226,11 +273,12 @@ def train_cones(options: ConeTrainOptions) -> dict:
         if step % 500 == 0 or step == options.steps - 1:
             print(json.dumps({"step": step, "loss": round(loss.item(), 4), "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
     head.eval()
-    rows = val_outputs(model, head, sample_files(options.val_data))
-    tried = [(d, detection_metrics(rows, d)) for d in DETECTIONS]
+    val_rows = val_outputs(model, head, sample_files(options.val_data))
+    tried = [(d, detection_metrics(val_rows, d)) for d in DETECTIONS]
     detection, metrics = max(tried, key=lambda dm: dm[1]["f1_2"])
     ckpt = {
-        "format": CONE_HEAD_FORMAT, "state_dict": head.state_dict(), "in_features": int(X.shape[1]), "width": options.width,
+        "format": CONE_HEAD_FORMAT, "state_dict": head.state_dict(), "features": int(rows.projection.shape[0]),
+        "components": options.components, "width": options.width,
         "detection": detection.to_json(), "reach": options.reach, "hold": options.hold,
         "backbone": backbone_fingerprint(model), "backbone_path": str(meta["path"]),
         "val_metrics": metrics, "detections_tried": [{**d.to_json(), **m} for d, m in tried],

@@ -3,7 +3,8 @@
 An expert's layout is decided at a few hundred vertices of valence 3 (index +¼) and 5 (index −¼); the
 frame network predicts each face's frame well but puts the field's own cones several expert edges off.
 This head reads the frame network's features of each face (:meth:`FrameFieldNet.with_features`, kept
-frozen) and predicts, for each sign s of index ¼:
+frozen) with those of the faces around it (:mod:`core.learned.cone_context`) and predicts, for each sign s
+of index ¼:
 
 * ``logit_s``: whether a cone of that sign lies within :data:`NEAR` (normalised units) of the face's
   barycenter;
@@ -28,8 +29,9 @@ from torch import nn
 
 from core.errors import MeshError
 from core.learned.checkpoint_file import checkpoint_key, read_checkpoint
+from core.learned.cone_context import BLOCKS, cone_inputs
 
-CONE_HEAD_FORMAT = "quadfield.cone_head/1"
+CONE_HEAD_FORMAT = "quadfield.cone_head/2"
 #: a face is "near" a cone of a sign when one lies within this distance of its barycenter
 NEAR = 0.02
 #: offsets are regressed for faces within this distance of the nearest cone of the sign
@@ -38,6 +40,8 @@ OFFSET_REACH = 0.03
 OFFSET_UNIT = 0.01
 #: the signs of the head's outputs, in order: index ¼ × this
 SIGNS = (1, -1)
+#: principal components of the frame network's features that the neighbourhood blocks gather
+CONTEXT_COMPONENTS = 64
 
 
 @dataclass(frozen=True)
@@ -65,17 +69,27 @@ class Cones:
 
 
 class ConeHead(nn.Module):
-    """Per-face features (m, c) -> (m, 6): two logits (index +¼, −¼), then the two offsets (x, y)."""
+    """Per-face inputs (m, c + 5k) -> (m, 6): two logits (index +¼, −¼), then the two offsets (x, y).
 
-    def __init__(self, in_features: int, width: int = 256):
+    ``features``: c, the frame network's feature columns; ``components``: k, the projection the
+    neighbourhood blocks gather (:func:`core.learned.cone_context.cone_inputs`), held as buffers."""
+
+    def __init__(self, features: int, components: int = CONTEXT_COMPONENTS, width: int = 256):
         super().__init__()
+        in_features = features + BLOCKS * components
         self.net = nn.Sequential(nn.Linear(in_features, width), nn.ReLU(), nn.Linear(width, width), nn.ReLU(),
                                  nn.Linear(width, 2 + 2 * len(SIGNS)))
         self.register_buffer("feature_mean", torch.zeros(in_features))
         self.register_buffer("feature_std", torch.ones(in_features))
+        self.register_buffer("context_mean", torch.zeros(features, dtype=torch.float64))
+        self.register_buffer("context_projection", torch.zeros(features, components, dtype=torch.float64))
 
-    def forward(self, features: torch.Tensor) -> torch.Tensor:
-        return self.net((features.float() - self.feature_mean) / self.feature_std)
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        return self.net((inputs.float() - self.feature_mean) / self.feature_std)
+
+    def inputs(self, features: np.ndarray, p: np.ndarray, x: np.ndarray, y: np.ndarray, faces: np.ndarray) -> np.ndarray:
+        """:func:`core.learned.cone_context.cone_inputs` with this head's projection: (m, c + 5k)."""
+        return cone_inputs(features, p, x, y, faces, self.context_mean.cpu().numpy(), self.context_projection.cpu().numpy())
 
 
 def detect_cones(out: np.ndarray, p: np.ndarray, x: np.ndarray, y: np.ndarray, detection: Detection) -> Cones:
@@ -147,7 +161,7 @@ def load_cone_head(path: str | Path | None = None) -> ConeModel:
 def _load(path: str, _mtime: int, _size: int) -> ConeModel:
     ckpt = read_checkpoint(path, CONE_HEAD_FORMAT)
     try:
-        head = ConeHead(int(ckpt["in_features"]), int(ckpt["width"]))
+        head = ConeHead(int(ckpt["features"]), int(ckpt["components"]), int(ckpt["width"]))
         head.load_state_dict(ckpt["state_dict"])
         detection = Detection(**ckpt["detection"])
         reach, hold, backbone = float(ckpt["reach"]), float(ckpt["hold"]), str(ckpt["backbone"])

@@ -107,9 +107,12 @@ def _predict(model: FrameFieldNet, cone_model: ConeModel | None, vertices: np.nd
         frames_out = net(on_device)
     else:
         frames_out, features = net.with_features(on_device)
-        head_out = cone_model.head.to(device)(features).double().cpu().numpy()
-        as_np = lambda t: t.numpy().astype(np.float64)
-        cones = detect_cones(head_out, as_np(mi.p), as_np(mi.x), as_np(mi.y), cone_model.detection)
+        as_np = lambda t: t.cpu().numpy().astype(np.float64)
+        p, x, y = as_np(mi.p), as_np(mi.x), as_np(mi.y)
+        head = cone_model.head.to(device)
+        inputs = head.inputs(as_np(features), p, x, y, np.asarray(faces, np.int64))
+        head_out = head(torch.from_numpy(inputs).to(device)).double().cpu().numpy()
+        cones = detect_cones(head_out, p, x, y, cone_model.detection)
         cones.positions = cones.positions * mi.scale + mi.center
     out = frames_out.double().cpu().numpy() * mi.scale
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
