@@ -1,5 +1,6 @@
 """The cone head's neighbourhood inputs: shapes, invariance under a rigid turn, and what the blocks measure."""
 import numpy as np
+import pytest
 from meshes import cube
 
 from core.learned.cone_context import BLOCKS, cone_inputs, face_neighbours, principal_projection
@@ -56,3 +57,8 @@ def test_gradients_point_where_a_feature_grows():
     constant = cone_inputs(np.ones((len(F), 1)), p, x, y, F, np.zeros(1), np.eye(1))
     np.testing.assert_allclose(constant[:, 1:4], 1.0, atol=1e-6)  # ring means of a constant: the constant
     assert np.abs(r1 - features[:, 0]).max() < 0.2
+
+
+def test_a_projection_needs_as_many_rows_as_components():
+    with pytest.raises(ValueError, match="at least 8 feature rows, got 5"):
+        principal_projection(np.ones((5, 10)), 8)

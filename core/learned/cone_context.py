@@ -71,6 +71,8 @@ def principal_projection(samples: np.ndarray, components: int) -> tuple[np.ndarr
     """(mean (c,), projection (c, k)) of per-face features ``samples`` (s, c): the leading ``components``
     principal directions of the standardised features, mapped back so that z = (h − mean) · projection."""
     samples = np.asarray(samples, np.float64)
+    if len(samples) < components:
+        raise ValueError(f"{components} principal components need at least {components} feature rows, got {len(samples)}")
     mean, std = samples.mean(axis=0), samples.std(axis=0) + 1e-3
     _, _, vt = np.linalg.svd((samples - mean) / std, full_matrices=False)
     return mean, vt[:components].T / std[:, None]
