@@ -43,7 +43,7 @@ def cone_inputs(features: np.ndarray, p: np.ndarray, x: np.ndarray, y: np.ndarra
     ``mean`` (c,) and ``projection`` (c, k). Outputs: (m, c + 5k) float32.
     """
     features = np.asarray(features, np.float64)
-    z = (features - mean) @ projection
+    z = features @ projection - mean @ projection
     A = face_neighbours(faces)
     degree = np.maximum(np.asarray(A.sum(axis=1)).ravel(), 1.0)
     mean_over = sp.diags(1.0 / degree) @ A
@@ -54,17 +54,25 @@ def cone_inputs(features: np.ndarray, p: np.ndarray, x: np.ndarray, y: np.ndarra
     reach = step
     for _ in range(GRADIENT_STEPS - 1):
         reach = reach @ step
-    reach = reach.tocoo()
-    rows, cols = reach.row, reach.col
+    reach = reach.tocsr()
+    indptr, cols = reach.indptr, reach.indices
+    count = np.diff(indptr).astype(np.float64)
+    rows = np.repeat(np.arange(len(faces)), np.diff(indptr))
     d = p[cols] - p[rows]
     scale = float(np.median(np.linalg.norm(d, axis=1))) or 1.0
-    count = np.bincount(rows, minlength=len(faces)).astype(np.float64)
+
     def gather(w: np.ndarray) -> np.ndarray:
-        weights = sp.csr_matrix((w / scale, (rows, cols)), shape=A.shape)
-        return (weights @ z - np.asarray(weights.sum(axis=1)) * z) / count[:, None]
+        w = w / scale
+        weights = sp.csr_matrix((w, cols, indptr), shape=A.shape)
+        return (weights @ z - np.bincount(rows, w, len(faces))[:, None] * z) / count[:, None]
 
     gx, gy = gather((d * x[rows]).sum(axis=1)), gather((d * y[rows]).sum(axis=1))
-    return np.concatenate([features, r1, r2, r4, gx, gy], axis=1).astype(np.float32)
+    c, k = features.shape[1], z.shape[1]
+    out = np.empty((len(faces), c + BLOCKS * k), np.float32)
+    out[:, :c] = features
+    for i, block in enumerate((r1, r2, r4, gx, gy)):
+        out[:, c + i * k: c + (i + 1) * k] = block
+    return out
 
 
 def principal_projection(samples: np.ndarray, components: int) -> tuple[np.ndarray, np.ndarray]:
