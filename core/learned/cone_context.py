@@ -42,8 +42,9 @@ def cone_inputs(features: np.ndarray, p: np.ndarray, x: np.ndarray, y: np.ndarra
     Inputs: ``features`` (m, c) per face; ``p``, ``x``, ``y`` (m, 3) barycenters and frame axes; ``faces`` (m, 3);
     ``mean`` (c,) and ``projection`` (c, k). Outputs: (m, c + 5k) float32.
     """
-    features = np.asarray(features, np.float64)
-    z = features @ projection - mean @ projection
+    features = np.asarray(features, np.float32)
+    # in float32: the training rows are stored in float16, far coarser than float32's rounding here
+    z = (features @ projection.astype(np.float32) - (mean @ projection).astype(np.float32)).astype(np.float64)
     A = face_neighbours(faces)
     degree = np.maximum(np.asarray(A.sum(axis=1)).ravel(), 1.0)
     mean_over = sp.diags(1.0 / degree) @ A
