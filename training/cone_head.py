@@ -120,7 +120,7 @@ def cone_targets(p: np.ndarray, x: np.ndarray, y: np.ndarray, cones: ExpertCones
 
 @dataclass
 class SamplePass:
-    """One sample through the frame network, in the network's normalisation: per-face features (m, c), the
+    """One sample through the frame network, in the network's normalisation: per-face features (m, c) float32, the
     faces (m, 3), their barycenters and frame axes (m, 3 each), and the expert's cones."""
 
     features: np.ndarray
@@ -129,10 +129,6 @@ class SamplePass:
     x: np.ndarray
     y: np.ndarray
     cones: ExpertCones
-
-    def head_inputs(self, mean: np.ndarray, projection: np.ndarray) -> np.ndarray:
-        """The cone head's inputs (m, c + 5k) with the projection ``mean`` (c,), ``projection`` (c, k)."""
-        return cone_inputs(self.features, self.p, self.x, self.y, self.faces, mean, projection)
 
 
 @torch.no_grad()
@@ -144,7 +140,7 @@ def sample_pass(model, path: Path) -> SamplePass:
     mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
     _, features = model.with_features(mi)
     as_np = lambda t: t.numpy().astype(np.float64)
-    return SamplePass(as_np(features), F, as_np(mi.p), as_np(mi.x), as_np(mi.y), expert_cones(QV, QF, mi.center, mi.scale))
+    return SamplePass(features.numpy(), F, as_np(mi.p), as_np(mi.x), as_np(mi.y), expert_cones(QV, QF, mi.center, mi.scale))
 
 
 def fit_projection(model, files: list[Path], components: int) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +156,8 @@ def sample_rows(model, path: Path, rng: np.random.Generator, mean: np.ndarray, p
     targets = cone_targets(sample.p, sample.x, sample.y, sample.cones)
     near = (targets[:, 0::3] < KEEP_NEAR).any(axis=1)
     keep = np.nonzero(near | (rng.random(len(sample.p)) < FAR_SHARE))[0]
-    return sample.head_inputs(mean, projection)[keep].astype(np.float16), targets[keep]
+    inputs = cone_inputs(sample.features, sample.p, sample.x, sample.y, sample.faces, mean, projection)
+    return inputs[keep].astype(np.float16), targets[keep]
 
 
 def cone_loss(out: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:

@@ -110,7 +110,7 @@ def _predict(model: FrameFieldNet, cone_model: ConeModel | None, vertices: np.nd
         as_np = lambda t: t.cpu().numpy().astype(np.float64)
         p, x, y = as_np(mi.p), as_np(mi.x), as_np(mi.y)
         head = cone_model.head.to(device)
-        inputs = head.inputs(as_np(features), p, x, y, np.asarray(faces, np.int64))
+        inputs = head.inputs(features.cpu().numpy(), p, x, y, np.asarray(faces, np.int64))
         head_out = head(torch.from_numpy(inputs).to(device)).double().cpu().numpy()
         cones = detect_cones(head_out, p, x, y, cone_model.detection)
         cones.positions = cones.positions * mi.scale + mi.center
