@@ -3,8 +3,8 @@
     .venv/bin/python bench/infer.py [--faces 16000] [--checkpoint models/default.pt] [--threads 1] [--repeats 3]
 
 Prints, for one MakeHuman body remesh with about ``--faces`` triangles: the time of
-``learned_field`` (resample to the network's resolution, spirals, network, smoothing, transfer back)
-and its parts, the same with the self-agreement check that method=auto adds (two more network
+``learned_field`` (resample to the network's resolution, spirals and network on the mesh and its mirror
+image, smoothing, transfer back) and its parts, the same without the mirror pass, the same with the self-agreement check that method=auto adds (two more network
 passes, core.learned.self_agreement), the time of ``curvature_field`` on the same mesh, and the ratio; then
 the time of one training step (small config, 16k faces, 4000 sampled faces) against the
 paper config's step on the same mesh. Medians of ``--repeats`` runs after one warm-up.
@@ -81,11 +81,13 @@ def main() -> None:
 
     timed_parts()
     learned = median_seconds(lambda: learned_field(mesh, args.checkpoint), args.repeats)
+    single = median_seconds(lambda: learned_field(mesh, args.checkpoint, mirror=False), args.repeats)
     checked = median_seconds(lambda: learned_field(mesh, args.checkpoint, self_check=True), args.repeats)
     curvature = median_seconds(lambda: curvature_field(mesh), args.repeats)
     print(f"learned_field   {learned:7.3f} s  (median, axes estimated; one first run's parts: orientation "
           f"{parts['orientation']:.3f}, resample {parts['resample']:.3f}, "
-          f"spirals+network {parts['network']:.3f}, smoothing {parts['smoothing']:.3f}, transfer {parts['transfer']:.3f})")
+          f"spirals+network of both passes {parts['network']:.3f}, smoothing {parts['smoothing']:.3f}, transfer {parts['transfer']:.3f})")
+    print(f"learned_field without the mirror pass: {single:.3f} s (median; learned_field {learned / single:.2f}x it)")
     print(f"learned_field, self-checked as method=auto runs it: {checked:.3f} s (median; {checked / learned:.2f}x learned_field)")
     print(f"curvature_field {curvature:7.3f} s")
     print(f"ratio learned / curvature: {learned / curvature:.2f}   goal: learned <= 1 s -> {'met' if learned <= 1.0 else 'NOT met'}")

@@ -7,7 +7,7 @@ from meshes import cube, sphere
 from core.fields.cones import relocate_cones
 from core.fields.frame_field import FrameField
 from core.fields.singularities import field_singularities
-from core.learned.cone_head import OFFSET_UNIT, Detection, detect_cones, load_cone_head
+from core.learned.cone_head import OFFSET_UNIT, Detection, HeadOutputs, detect_cones, load_cone_head
 from core.learned.infer import learned_field, load_checkpoint
 from core.learned.network import prepare
 from core.mesh import TriMesh
@@ -63,20 +63,42 @@ def test_cones_out_of_reach_stay_where_they_are():
     assert move.moved == 0 and cones_of(mesh, moved) == before
 
 
+def pointing_outputs(n: int = 40, seed: int = 0, cone=(0.002, -0.003, 0.0)) -> HeadOutputs:
+    """Head outputs of ``n`` faces in the plane z = 0, each saying a +1/4 cone is near and pointing at ``cone``."""
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(n, 3)) * 0.01 * [1, 1, 0]
+    out = np.full((n, 6), -10.0)
+    out[:, 0] = 5.0
+    out[:, 2:4] = (np.asarray(cone) - p)[:, :2] / OFFSET_UNIT
+    return HeadOutputs(out, p, np.tile([1.0, 0.0, 0.0], (n, 1)), np.tile([0.0, 1.0, 0.0], (n, 1)), 1.0)
+
+
 def test_votes_near_a_point_make_one_cone_there():
-    rng = np.random.default_rng(0)
-    p = rng.normal(size=(40, 3)) * 0.01
-    x = np.tile([1.0, 0.0, 0.0], (40, 1))
-    y = np.tile([0.0, 1.0, 0.0], (40, 1))
-    cone = np.array([0.002, -0.003, 0.0])
-    out = np.full((40, 6), -10.0)
-    out[:, 0] = 5.0  # every face: a +1/4 cone near
-    out[:, 2:4] = (cone - p)[:, :2] / OFFSET_UNIT  # pointing at it in the plane z = 0
-    found = detect_cones(out, p * [1, 1, 0], x, y, Detection(threshold=0.5, radius=0.004, mass=1.0))
+    found = detect_cones([pointing_outputs()], Detection(threshold=0.5, radius=0.004, mass=1.0))
     assert len(found) == 1 and found.index4.tolist() == [1]
-    np.testing.assert_allclose(found.positions[0], cone, atol=1e-12)
-    weak = detect_cones(out, p * [1, 1, 0], x, y, Detection(threshold=0.5, radius=0.004, mass=100.0))
+    np.testing.assert_allclose(found.positions[0], [0.002, -0.003, 0.0], atol=1e-12)
+    weak = detect_cones([pointing_outputs()], Detection(threshold=0.5, radius=0.004, mass=100.0))
     assert len(weak) == 0  # 40 votes of probability ~1 do not reach a mass of 100
+
+
+def test_votes_scale_with_the_mesh_units():
+    one = pointing_outputs()
+    big = HeadOutputs(one.out, one.p * 100.0, one.x, one.y, 100.0)  # the same mesh in centimetres
+    found = detect_cones([big], Detection(threshold=0.5, radius=0.004, mass=1.0))
+    np.testing.assert_allclose(found.positions, [[0.2, -0.3, 0.0]], atol=1e-10)
+
+
+def test_pooled_passes_weigh_each_vote_by_the_number_of_passes():
+    one = pointing_outputs(n=3)  # 3 votes of probability 0.993
+    silent = HeadOutputs(np.full((3, 6), -10.0), one.p, one.x, one.y, 1.0)  # a pass where no face votes
+    detection = Detection(threshold=0.5, radius=0.004, mass=2.5)
+    assert len(detect_cones([one], detection)) == 1
+    assert len(detect_cones([one, one], detection)) == 1  # the same votes twice, each at half weight: the same mass
+    assert len(detect_cones([one, silent], detection)) == 0  # 3 votes at half weight: 1.49
+    assert len(detect_cones([one, silent], Detection(threshold=0.5, radius=0.004, mass=1.4))) == 1
+    far = pointing_outputs(n=3, seed=1, cone=(0.5, 0.0, 0.0))
+    pooled = detect_cones([one, far], Detection(threshold=0.5, radius=0.004, mass=1.4))
+    np.testing.assert_allclose(sorted(pooled.positions[:, 0]), [0.002, 0.5], atol=1e-12)
 
 
 def test_features_pass_gives_the_same_frames():

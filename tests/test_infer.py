@@ -242,6 +242,8 @@ def test_up_and_forward_turn_a_mesh_to_the_networks_axes():
     from core.mesh.rotation import canonical_rotation, rotation_to_y
 
     V, F = torus(80, 50)  # 8000 faces: used as it is, no resampling
+    # jittered: on the exact torus many spirals start at a tie between vertices, which rounding then decides
+    V = V + np.random.default_rng(0).normal(scale=1e-3, size=V.shape)
     to_z = rotation_to_y([0.0, 0.0, 1.0]).T  # y -> z
     assert np.allclose(to_z @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
     upright = learned_field(validate(V, F), up=(0, 1, 0), forward=(0, 0, 1))  # (its smoothing turns with the mesh too)

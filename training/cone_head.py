@@ -13,7 +13,8 @@ Training: the "near" logits by binary cross-entropy (near: within
 :data:`core.learned.cone_head.NEAR`), the offsets by L1 where the face lies within
 :data:`core.learned.cone_head.OFFSET_REACH` of its cone, the two summed.
 
-Choosing the detection: the validation meshes' cones are detected with each setting of
+Choosing the detection: the validation meshes' cones are detected as inference detects them (the votes
+of the mesh's own pass and its mirror image's pooled, :mod:`core.learned.passes`) with each setting of
 :data:`DETECTIONS` and scored against their experts' irregular vertices (recall and precision
 within 2 and 4 expert median edge lengths, in 3D); the best mean F1 within 2 edges is kept.
 """
@@ -38,11 +39,13 @@ from core.learned.cone_head import (
     SIGNS,
     ConeHead,
     Detection,
+    HeadOutputs,
     backbone_fingerprint,
     detect_cones,
 )
 from core.learned.infer import load_checkpoint
 from core.learned.network import prepare
+from core.learned.passes import network_passes
 from core.mesh.quadmesh import irregular_vertices
 
 #: faces this close (normalised units) to a cone of either sign are all training rows
@@ -50,7 +53,7 @@ KEEP_NEAR = 0.03
 #: ... and this share of the others
 FAR_SHARE = 0.15
 #: the detection settings tried on the validation split
-DETECTIONS = tuple(Detection(t, r, m) for t in (0.5, 0.6) for r in (0.006, 0.008, 0.010) for m in (1.0, 1.5))
+DETECTIONS = tuple(Detection(t, r, m) for t in (0.5, 0.6) for r in (0.005, 0.006, 0.008) for m in (1.0, 1.25, 1.5))
 #: weight of the offsets' L1 (in normalised units) against the logits' cross-entropy
 OFFSET_WEIGHT = 30.0
 #: expert median edge lengths within which a detected cone counts as found
@@ -187,22 +190,24 @@ def match_scores(found: np.ndarray, found_index4: np.ndarray, cones: ExpertCones
     return scores
 
 
-@torch.no_grad()
-def val_outputs(model, head: ConeHead, files: list[Path]) -> list[tuple[np.ndarray, tuple, ExpertCones]]:
-    """Per validation mesh: the head's outputs, the faces' (p, x, y) and the expert's cones."""
+def val_outputs(model, head: ConeHead, files: list[Path]) -> list[tuple[list[HeadOutputs], ExpertCones]]:
+    """Per validation mesh: the head's outputs on its passes (:func:`core.learned.passes.network_passes`) and the
+    expert's cones, in mesh units."""
     rows = []
     for path in files:
-        sample = sample_pass(model, path)
-        inputs = head.inputs(sample.features, sample.p, sample.x, sample.y, sample.faces)
-        rows.append((head(torch.from_numpy(inputs)).double().numpy(), (sample.p, sample.x, sample.y), sample.cones))
+        with np.load(path, allow_pickle=False) as z:
+            V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
+            QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
+        passes = network_passes(model, head, V, F, "cpu")
+        rows.append(([one.head for one in passes], expert_cones(QV, QF, np.zeros(3), 1.0)))
     return rows
 
 
 def detection_metrics(rows, detection: Detection) -> dict:
     """Mean recall / precision within 2 and 4 expert edges, their F1 within 2, and cones per mesh."""
     scores, counts = [], []
-    for out, (p, x, y), cones in rows:
-        found = detect_cones(out, p, x, y, detection)
+    for passes, cones in rows:
+        found = detect_cones(passes, detection)
         scores.append(match_scores(found.positions, found.index4, cones))
         counts.append(len(found))
     s = np.asarray(scores).mean(axis=0)  # (radii, 2)

@@ -153,7 +153,7 @@ class _Tally:
 def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: str | Path,
              limit: int | None = None, baseline: bool = True, threads: int = 2, tilt_deg: float = 0.0,
              yaw_deg: float = 0.0, smoothing: bool = True, layout: bool = True, random_rotations: int = 0,
-             estimate_axes: bool = False, cones: bool = True) -> dict:
+             estimate_axes: bool = False, cones: bool = True, mirror: bool = True) -> dict:
     """Table-1 metrics of the learned field in the bodies' declared axes (y-up, facing +z).
 
     With ``tilt_deg`` / ``yaw_deg`` every mesh is first turned that far from upright / from facing
@@ -162,7 +162,8 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
     axes are not declared, so the orientation estimator finds them; the up-axis errors are
     reported beside the field's. ``estimate_axes`` leaves the axes of the unturned meshes
     undeclared too (what a user who names no axes gets), layout scores included. ``smoothing=False`` scores the network's raw per-face predictions
-    (the learned field without its smoothing passes), ``cones=False`` without the cone head's cones. With ``layout``, samples that store Q also
+    (the learned field without its smoothing passes), ``cones=False`` without the cone head's cones, ``mirror=False``
+    from the network's pass over the mesh alone (no mirror pass, :mod:`core.learned.passes`). With ``layout``, samples that store Q also
     get layout scores per method (per sample, and their means); not with random rotations."""
     torch.set_num_threads(max(1, threads))
     checkpoint = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
@@ -172,7 +173,7 @@ def evaluate(checkpoint: str | Path | None, data: str | Path, split: str, out: s
         raise FileNotFoundError(f"the '{split}' split of {data} has no samples")
     tally = _Tally(METHODS if baseline else METHODS[:1])
     field_of = {"learned": lambda mesh, axes: learned_field(mesh, checkpoint, smoothing_passes=SMOOTHING_PASSES if smoothing else 0,
-                                                            cones=cones, **axes)}
+                                                            cones=cones, mirror=mirror, **axes)}
     if baseline:
         from core.fields.curvature import curvature_field
 

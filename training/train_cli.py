@@ -56,6 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--random-rotation", type=int, default=0, metavar="N",
                    help="turn every mesh by N uniformly random rotations and leave its axes undeclared (the orientation estimator finds them)")
     p.add_argument("--no-cones", action="store_true", help="the learned field with the network's own cones (no cone head)")
+    p.add_argument("--no-mirror", action="store_true", help="the network's pass over each mesh alone, not averaged with its mirror image's")
     p.add_argument("--estimate-axes", action="store_true",
                    help="leave the upright meshes' axes undeclared too (the estimator finds them), layout scores included")
     p.set_defaults(func=_cmd_evaluate)
@@ -137,6 +138,6 @@ def _cmd_evaluate(args) -> int:
     result = evaluate(args.checkpoint, args.data, args.split, args.out, limit=args.limit,
                       baseline=not args.no_baseline, threads=args.threads, tilt_deg=args.tilt, yaw_deg=args.yaw,
                       smoothing=not args.raw_network, random_rotations=args.random_rotation,
-                      estimate_axes=args.estimate_axes, cones=not args.no_cones)
+                      estimate_axes=args.estimate_axes, cones=not args.no_cones, mirror=not args.no_mirror)
     print(result["markdown"])
     return 0

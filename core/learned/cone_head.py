@@ -12,8 +12,9 @@ of index ¼:
 
 Each face that says "near" votes at barycenter + offset with its probability; votes that gather within
 ``radius`` of the strongest are one cone, kept where their probabilities sum to ``mass`` or more
-(:func:`detect_cones`). Meshes are in the network's normalisation (unit area, centred), so the radii do
-not depend on the mesh's units.
+(:func:`detect_cones`). Lengths are in the network's normalisation (unit area), so the radii do not depend
+on the mesh's units. Votes from several passes over the same mesh (the mesh's own and its mirror image's,
+:mod:`core.learned.passes`) are pooled, each pass's at the weight 1 / passes.
 """
 from __future__ import annotations
 
@@ -92,29 +93,51 @@ class ConeHead(nn.Module):
         return cone_inputs(features, p, x, y, faces, self.context_mean.cpu().numpy(), self.context_projection.cpu().numpy())
 
 
-def detect_cones(out: np.ndarray, p: np.ndarray, x: np.ndarray, y: np.ndarray, detection: Detection) -> Cones:
-    """Cones from the head's outputs ``out`` (m, 6) on faces with barycenters ``p`` and frame axes
-    ``x``, ``y`` (m, 3 each), all in the network's normalisation.
+@dataclass
+class HeadOutputs:
+    """The head's outputs on one pass over a mesh: ``out`` (m, 6), the faces' barycenters ``p`` and frame axes
+    ``x``, ``y`` (m, 3 each) in mesh units, and ``scale``, the normalised unit in mesh units (the square root of
+    the mesh's area)."""
 
-    Greedy voting: the strongest remaining vote and every remaining vote within ``detection.radius``
-    of it are one cone at their probability-weighted mean, kept when the probabilities sum to
-    ``detection.mass``.
+    out: np.ndarray
+    p: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    scale: float
+
+    def transformed(self, A: np.ndarray) -> HeadOutputs:
+        """The same outputs with the points and axes mapped by the orthogonal (3, 3) ``A`` (row vectors times ``A``)."""
+        return HeadOutputs(self.out, self.p @ A, self.x @ A, self.y @ A, self.scale)
+
+    def votes(self, sign_column: int, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (k, 3) in mesh units, probabilities (k,)) of the faces voting for a cone of ``SIGNS[sign_column]``."""
+        prob = 1.0 / (1.0 + np.exp(-self.out[:, sign_column]))
+        faces = np.nonzero(prob > threshold)[0]
+        o = self.out[faces, 2 + 2 * sign_column: 4 + 2 * sign_column] * (OFFSET_UNIT * self.scale)
+        return self.p[faces] + o[:, :1] * self.x[faces] + o[:, 1:] * self.y[faces], prob[faces]
+
+
+def detect_cones(passes: list[HeadOutputs], detection: Detection) -> Cones:
+    """Cones (positions in mesh units) from the head's outputs on one or more passes over the same mesh.
+
+    Greedy voting over the pooled votes, each weighted by its probability / len(passes): the strongest
+    remaining vote and every remaining vote within ``detection.radius`` of it are one cone at their
+    weighted mean, kept when the weights sum to ``detection.mass``.
     """
+    radius = detection.radius * passes[0].scale
     positions, index4 = [], []
     for k, sign in enumerate(SIGNS):
-        prob = 1.0 / (1.0 + np.exp(-out[:, k]))
-        faces = np.nonzero(prob > detection.threshold)[0]
-        if len(faces) == 0:
+        cast = [one.votes(k, detection.threshold) for one in passes]
+        votes = np.concatenate([c[0] for c in cast])
+        weight = np.concatenate([c[1] for c in cast]) / len(passes)
+        if len(votes) == 0:
             continue
-        o = out[faces, 2 + 2 * k: 4 + 2 * k] * OFFSET_UNIT
-        votes = p[faces] + o[:, :1] * x[faces] + o[:, 1:] * y[faces]
-        weight = prob[faces]
         tree = cKDTree(votes)
-        used = np.zeros(len(faces), dtype=bool)
+        used = np.zeros(len(votes), dtype=bool)
         for i in np.argsort(-weight):
             if used[i]:
                 continue
-            group = np.asarray(tree.query_ball_point(votes[i], detection.radius), np.int64)
+            group = np.asarray(tree.query_ball_point(votes[i], radius), np.int64)
             group = group[~used[group]]
             used[group] = True
             w = weight[group]

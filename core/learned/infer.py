@@ -2,7 +2,8 @@
 
 Any input resolution: the mesh is resampled (isotropic remesh) to the network's
 training resolution unless it is already close to it, the network predicts a
-frame per resampled face, the frames are lightly smoothed (core.fields.smoothing: the
+frame per resampled face (on the mesh and on its mirror image, averaged: core.learned.passes),
+the frames are lightly smoothed (core.fields.smoothing: the
 network predicts each face on its own), and each input face takes the direction of the
 resampled face closest to its barycenter (one facing the same way), turned into its own
 tangent plane, with the size interpolated there (core.learned.transfer); on an input finer
@@ -18,7 +19,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from core.fields.cones import relocate_cones
 from core.fields.frame_field import FrameField
@@ -27,11 +27,12 @@ from core.learned.checkpoint_file import checkpoint_key, read_checkpoint
 from core.learned.cone_head import DEFAULT_CONE_HEAD, ConeModel, Cones, backbone_fingerprint, detect_cones, load_cone_head
 from core.learned.config import NetworkConfig
 from core.learned.device import inference_device
-from core.learned.network import FrameFieldNet, prepare
+from core.learned.network import FrameFieldNet
 from core.learned.orientation import Axes, largest_piece_mask, resolve_axes
+from core.learned.passes import combined_frames, network_passes
 from core.learned.self_agreement import self_disagreement
 from core.learned.transfer import transfer
-from core.mesh import MeshError, TriMesh, face_frames
+from core.mesh import MeshError, TriMesh
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "models" / "default.pt"
 CHECKPOINT_FORMAT = "quadfield.checkpoint/1"
@@ -83,40 +84,13 @@ def resample_for_network(mesh: TriMesh, target_faces: int) -> tuple[np.ndarray, 
     return V, F
 
 
-def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, device: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """World-space (u, v) per face of a mesh at the network's resolution, in mesh units, computed on
-    :func:`core.learned.device.inference_device` of ``device`` (None: QUADFIELD_DEVICE, else auto)."""
-    u, v, _ = _predict(model, None, vertices, faces, device)
-    return u, v
-
-
-def predict_with_cones(model: FrameFieldNet, cone_model: ConeModel, vertices: np.ndarray, faces: np.ndarray,
-                       device: str | None = None) -> tuple[np.ndarray, np.ndarray, Cones]:
-    """:func:`predict`'s (u, v), and the cone head's cones (positions in mesh units), from one pass."""
-    return _predict(model, cone_model, vertices, faces, device)
-
-
-@torch.no_grad()
-def _predict(model: FrameFieldNet, cone_model: ConeModel | None, vertices: np.ndarray, faces: np.ndarray,
-             device: str | None) -> tuple[np.ndarray, np.ndarray, Cones | None]:
-    device = inference_device(device)
-    mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
-    net, on_device = model.to(device), mi.to(device)
-    cones = None
-    if cone_model is None:
-        frames_out = net(on_device)
-    else:
-        frames_out, features = net.with_features(on_device)
-        as_np = lambda t: t.cpu().numpy().astype(np.float64)
-        p, x, y = as_np(mi.p), as_np(mi.x), as_np(mi.y)
-        head = cone_model.head.to(device)
-        inputs = head.inputs(features.cpu().numpy(), p, x, y, np.asarray(faces, np.int64))
-        head_out = head(torch.from_numpy(inputs).to(device)).double().cpu().numpy()
-        cones = detect_cones(head_out, p, x, y, cone_model.detection)
-        cones.positions = cones.positions * mi.scale + mi.center
-    out = frames_out.double().cpu().numpy() * mi.scale
-    fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
-    return fr.to_world(out[:, :2]), fr.to_world(out[:, 2:]), cones
+def predict(model: FrameFieldNet, vertices: np.ndarray, faces: np.ndarray, device: str | None = None,
+            mirror: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """World-space (u, v) per face of a mesh at the network's resolution (in the network's axes), in mesh units,
+    computed on :func:`core.learned.device.inference_device` of ``device`` (None: QUADFIELD_DEVICE, else auto);
+    with ``mirror``, averaged with the pass over the mesh's mirror image (:mod:`core.learned.passes`)."""
+    passes = network_passes(model, None, vertices, faces, inference_device(device), mirror)
+    return combined_frames(vertices, faces, passes)
 
 
 @dataclass(frozen=True)
@@ -142,7 +116,7 @@ class RawPrediction:
 def learned_field(
     mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, smoothing_passes: int = SMOOTHING_PASSES,
     axes: Axes | None = None, device: str | None = None, cones: bool = True, cone_checkpoint: str | Path | None = None,
-    self_check: bool = False,
+    self_check: bool = False, mirror: bool = True,
 ) -> FrameField:
     """The network's frame field on every face of ``mesh`` (default checkpoint models/default.pt):
     :func:`raw_prediction`, then :func:`finish_field`.
@@ -162,14 +136,18 @@ def learned_field(
     ``self_check``: also run the network on the mesh turned a little
     (:func:`core.learned.self_agreement.self_disagreement`, two more passes) and record how far its
     frames moved as ``provenance["self_disagreement_deg"]``.
+
+    ``mirror``: average the network's prediction with its prediction on the mesh's mirror image
+    (:mod:`core.learned.passes`; one more pass of the networks).
     """
-    raw = raw_prediction(mesh, checkpoint, up, forward, axes, device, cones, cone_checkpoint, self_check)
+    raw = raw_prediction(mesh, checkpoint, up, forward, axes, device, cones, cone_checkpoint, self_check, mirror)
     return finish_field(mesh, raw, smoothing_passes)
 
 
 def raw_prediction(
     mesh: TriMesh, checkpoint: str | Path | None = None, up=None, forward=None, axes: Axes | None = None,
     device: str | None = None, cones: bool = True, cone_checkpoint: str | Path | None = None, self_check: bool = False,
+    mirror: bool = True,
 ) -> RawPrediction:
     """The network's frames (and the cone head's cones) on ``mesh`` resampled to the network's resolution,
     with the self-disagreement when ``self_check``; the arguments are :func:`learned_field`'s. A caller that
@@ -181,16 +159,18 @@ def raw_prediction(
     R = axes.rotation
     V, F = resample_for_network(mesh, model.config.target_faces)
     turned = V @ R.T  # in the network's axes
+    on = inference_device(device)
+    passes = network_passes(model, None if cone_model is None else cone_model.head, turned, F, on, mirror)
+    u, v = combined_frames(turned, F, passes)
     found = None
-    if cone_model is None:
-        u, v = predict(model, turned, F, device)
-    else:
-        u, v, found = predict_with_cones(model, cone_model, turned, F, device)
+    if cone_model is not None:
+        found = detect_cones([one.head for one in passes], cone_model.detection)
         found.positions = found.positions @ R
     disagreement = None
-    if self_check:
+    if self_check:  # single passes, turned and not: the disagreement of the network itself
         body = largest_piece_mask(mesh if F is mesh.faces else TriMesh(V, F))  # the mesh's cached areas where it is not resampled
-        disagreement = self_disagreement(lambda W: predict(model, W, F, device), turned, u, v, body)
+        own = passes[0]
+        disagreement = self_disagreement(lambda W: predict(model, W, F, device, mirror=False), turned, own.u, own.v, body)
     return RawPrediction(V, F, u @ R, v @ R, axes, cone_model, found, note, disagreement)
 
 
