@@ -133,7 +133,7 @@ def smooth_cross_field(
     ``topo`` is ``mesh.topology``.
     """
     edges, ef = topo.edges, topo.edge_faces
-    interior = (ef >= 0).all(axis=1)
+    interior = topo.interior
     e_int, f, g = edges[interior], ef[interior, 0], ef[interior, 1]
     d = mesh.vertices[e_int[:, 1]] - mesh.vertices[e_int[:, 0]]
     alpha_f = np.arctan2((d * frames.y[f]).sum(1), (d * frames.x[f]).sum(1))
@@ -214,7 +214,7 @@ def chord_limited_sizes(mesh: TriMesh, frames: FaceFrames, topo: EdgeTopology, h
     size stays ``h``. Sizes grow away from the turn by at most :data:`SIZE_GRADATION` per face.
     """
     ef = topo.edge_faces
-    inner = (ef >= 0).all(axis=1)
+    inner = topo.interior
     f, g = ef[inner, 0], ef[inner, 1]
     cos_turn = np.clip((frames.n[f] * frames.n[g]).sum(axis=1), -1.0, 1.0)
     half_turn_sin = np.sqrt(np.maximum(0.5 * (1.0 - cos_turn), 0.0))  # sin(β/2)

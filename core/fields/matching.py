@@ -45,7 +45,7 @@ def _unit(vec: np.ndarray) -> np.ndarray:
 
 def compute_matchings(V: np.ndarray, frames: FaceFrames, topo: EdgeTopology, A: np.ndarray) -> EdgeMatching:
     edges, ef = topo.edges, topo.edge_faces
-    interior = np.nonzero((ef >= 0).all(axis=1))[0]
+    interior = np.nonzero(topo.interior)[0]
     f, g = ef[interior, 0], ef[interior, 1]
     d = V[edges[interior, 1]] - V[edges[interior, 0]]
     ang_f = np.arctan2((d * frames.y[f]).sum(1), (d * frames.x[f]).sum(1))

@@ -29,7 +29,7 @@ def smooth_frames(
         return u, v
     vertices = np.asarray(vertices, np.float64)
     topo = edge_topology(np.asarray(faces, np.int64))
-    inner = (topo.edge_faces >= 0).all(axis=1)
+    inner = topo.interior
     pairs = topo.edge_faces[inner]
     ends = topo.edges[inner]
     axis = vertices[ends[:, 1]] - vertices[ends[:, 0]]

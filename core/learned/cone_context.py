@@ -29,8 +29,8 @@ def face_neighbours(faces: np.ndarray) -> sp.csr_matrix:
 
     Inputs: ``faces`` (m, 3) triangles. Outputs: a symmetric sparse matrix without diagonal.
     """
-    ef = edge_topology(np.asarray(faces, np.int64)).edge_faces
-    a, b = ef[(ef >= 0).all(axis=1)].T
+    topo = edge_topology(np.asarray(faces, np.int64))
+    a, b = topo.edge_faces[topo.interior].T
     m = len(faces)
     return sp.coo_matrix((np.ones(2 * len(a)), (np.r_[a, b], np.r_[b, a])), shape=(m, m)).tocsr()
 

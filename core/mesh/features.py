@@ -32,8 +32,9 @@ FACETED_SHARE = 0.9
 
 def is_faceted(mesh) -> bool:
     """Whether at least FACETED_SHARE of the mesh's (a TriMesh) interior edges are flat or sharp (a CAD tessellation)."""
-    ef = mesh.topology.edge_faces
-    interior = (ef >= 0).all(axis=1)
+    topo = mesh.topology
+    ef = topo.edge_faces
+    interior = topo.interior
     if not interior.any():
         return False
     cos = (mesh.frames.n[ef[interior, 0]] * mesh.frames.n[ef[interior, 1]]).sum(1)
@@ -64,7 +65,7 @@ def crease_chains(vertices: np.ndarray, topo: EdgeTopology, frames: FaceFrames, 
     :func:`sharp_edges`. A chain shorter than MIN_CHAIN_EDGES counts only where it runs from corner to corner
     and is at least ``min_cornered_length`` long (a crease under a quad or two long needs no iso-line of its own)."""
     ef = topo.edge_faces
-    interior = np.nonzero((ef >= 0).all(axis=1))[0]
+    interior = np.nonzero(topo.interior)[0]
     cos = (frames.n[ef[interior, 0]] * frames.n[ef[interior, 1]]).sum(1)
     sharp = interior[cos < np.cos(np.radians(angle_deg))]
     bend_ok = np.ones(len(ef), dtype=bool)  # per edge: sharp, flat or on the boundary

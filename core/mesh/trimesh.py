@@ -127,6 +127,11 @@ class EdgeTopology:
         """Ids of the edges with one face."""
         return np.nonzero((self.edge_faces < 0).any(axis=1))[0]
 
+    @property
+    def interior(self) -> np.ndarray:
+        """(E,) bool: the edges with two faces."""
+        return (self.edge_faces >= 0).all(axis=1)
+
 
 def edge_topology(faces: np.ndarray) -> EdgeTopology:
     """The :class:`EdgeTopology` of triangles ``faces`` (m,3)."""
