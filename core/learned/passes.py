@@ -38,7 +38,7 @@ def mirrored(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nd
 
 @torch.no_grad()
 def network_pass(model: FrameFieldNet, head: ConeHead | None, vertices: np.ndarray, faces: np.ndarray,
-                 device: str) -> NetworkPass:
+                 device: torch.device | str) -> NetworkPass:
     """The frame network (and the cone head, when given) on a mesh in the network's axes, on ``device``."""
     faces = np.asarray(faces, np.int64)
     mi = prepare(vertices, faces, model.config.spiral_length, model.config.spiral_reference)
@@ -60,7 +60,7 @@ def network_pass(model: FrameFieldNet, head: ConeHead | None, vertices: np.ndarr
 
 
 def network_passes(model: FrameFieldNet, head: ConeHead | None, vertices: np.ndarray, faces: np.ndarray,
-                   device: str, mirror: bool = True) -> list[NetworkPass]:
+                   device: torch.device | str, mirror: bool = True) -> list[NetworkPass]:
     """:func:`network_pass` on the mesh, and with ``mirror`` on its mirror image, mapped back onto the mesh's faces."""
     passes = [network_pass(model, head, vertices, faces, device)]
     if mirror:
