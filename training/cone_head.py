@@ -134,12 +134,17 @@ class SamplePass:
     cones: ExpertCones
 
 
+def read_sample(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A sample's triangle mesh (vertices, faces) and the expert's quad mesh (vertices, quads)."""
+    with np.load(path, allow_pickle=False) as z:
+        return (np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64),
+                np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64))
+
+
 @torch.no_grad()
 def sample_pass(model, path: Path) -> SamplePass:
     """One sample through the frame network (:class:`SamplePass`)."""
-    with np.load(path, allow_pickle=False) as z:
-        V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
-        QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
+    V, F, QV, QF = read_sample(path)
     mi = prepare(V, F, model.config.spiral_length, model.config.spiral_reference)
     _, features = model.with_features(mi)
     as_np = lambda t: t.numpy().astype(np.float64)
@@ -195,9 +200,7 @@ def val_outputs(model, head: ConeHead, files: list[Path]) -> list[tuple[list[Hea
     expert's cones, in mesh units."""
     rows = []
     for path in files:
-        with np.load(path, allow_pickle=False) as z:
-            V, F = np.asarray(z["tri_vertices"], np.float64), np.asarray(z["tri_faces"], np.int64)
-            QV, QF = np.asarray(z["quad_vertices"], np.float64), np.asarray(z["quad_faces"], np.int64)
+        V, F, QV, QF = read_sample(path)
         passes = network_passes(model, head, V, F, "cpu")
         rows.append(([one.head for one in passes], expert_cones(QV, QF, np.zeros(3), 1.0)))
     return rows

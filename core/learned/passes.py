@@ -76,15 +76,18 @@ def combined_frames(vertices: np.ndarray, faces: np.ndarray, passes: list[Networ
     With u, v as complex numbers in the face's local frame, a frame's four directions ±u, ±v are the roots
     of z⁴ − (u² + v²) z² + u²v² (its PolyVector, Diamanti et al. 2014), the same polynomial for all eight
     signed orderings of the frame, so the frames of the passes need no matching: the coefficients are
-    averaged, and the roots of the mean are the combined frame, labelled and signed nearest the first
-    pass's (u, v) with its handedness. The roots change continuously with the predictions, where an
+    averaged, and the roots of the mean are the combined frame: labelled nearest the first pass's (u, v), u
+    signed nearest its u, v signed for its handedness. The roots change continuously with the predictions, where an
     average of matched vectors jumps at faces whose two estimates are 45° apart.
     """
     own = passes[0]
     if len(passes) == 1:
         return own.u, own.v
     fr = face_frames(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
-    complex_of = lambda w: (lambda local: local[:, 0] + 1j * local[:, 1])(fr.to_local(w))
+    def complex_of(w: np.ndarray) -> np.ndarray:
+        local = fr.to_local(w)
+        return local[:, 0] + 1j * local[:, 1]
+
     zu, zv = complex_of(own.u), complex_of(own.v)
     c2 = np.zeros(len(zu), complex)
     c0 = np.zeros(len(zu), complex)
@@ -99,8 +102,7 @@ def combined_frames(vertices: np.ndarray, faces: np.ndarray, passes: list[Networ
     swap = along(a, zu) + along(b, zv) < along(b, zu) + along(a, zv)
     a, b = np.where(swap, b, a), np.where(swap, a, b)
     a = np.where((a * np.conj(zu)).real < 0, -a, a)
-    b = np.where((b * np.conj(zv)).real < 0, -b, b)
     hand = lambda z, w: np.sign((np.conj(z) * w).imag)
-    b = np.where(hand(a, b) != hand(zu, zv), -b, b)
+    b = np.where(hand(a, b) != hand(zu, zv), -b, b)  # b's sign, given a, is the handedness
     world = lambda z: fr.to_world(np.stack([z.real, z.imag], axis=1))
     return world(a), world(b)
